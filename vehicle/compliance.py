@@ -41,6 +41,7 @@ from vehicle.parameters import Param
 NAME = "compliance"
 OPTIONAL = True
 DEFAULT_ON = False
+TWIST_SCALE = 5e-3   # rad
 _OUTER = ("lower_outer", "lower_outer", "upper_outer", "upper_outer", "tie_outer", "push_outer")
 _INNER = ("lower_front", "lower_rear", "upper_front", "upper_rear", "tie_inner", "push_inner")
 # Link materials: (kind, outer diameter, wall or tube name, Young's modulus).  Steel E 205 GPa,
@@ -143,7 +144,9 @@ def apply(ctx: Context) -> None:
                          f"compliant rotation of the {w} upright about z (steer change)")
         ctx.q[f"gamma_compliance_{w}"], ctx.q[f"delta_compliance_{w}"] = tx, tz
         ctx.q[f"theta_x_{w}"], ctx.q[f"theta_z_{w}"] = tx, tz
-    ctx.q["delta_sw_twist"] = b.algebraic("delta_sw_twist", "rad", 1e-2, -1.0, 1.0,
+    # Scales: the deflections' typical size on the default car's skid-pad (measured maxima:
+    # upright rotations 2-5 mrad, shaft twist 8.5 mrad).
+    ctx.q["delta_sw_twist"] = b.algebraic("delta_sw_twist", "rad", TWIST_SCALE, -1.0, 1.0,
                                           "steering-shaft twist added to the steering wheel angle")
 
 
@@ -179,4 +182,4 @@ def finalize(ctx: Context) -> None:
     ctx.b.output("f_rack", rack, "N", "force of the tie rods on the rack along +y")
     twist = rack * ctx.p("c_factor") / _shaft_stiffness(ctx)
     if ctx.on(NAME):
-        ctx.b.subject_to_eq("delta_sw_twist_def", ctx.q["delta_sw_twist"] - twist, "rad", 1e-2)
+        ctx.b.subject_to_eq("delta_sw_twist_def", ctx.q["delta_sw_twist"] - twist, "rad", TWIST_SCALE)
