@@ -225,7 +225,9 @@ def test_camber_gain_and_roll_centre_planar(corners, fits, axle):
     but 6 % apart at the rear, whose joints sit 28-36 mm behind the wheel centre and whose toe
     link steers 0.25 rad/m in bump -- there the 2 % criterion is NOT met by either planar
     construction, which the exact (virtual-work) roll centre of ``kinematic_paths`` (30.1 mm)
-    shows: 2-D 32.1 mm, planes 34.2 mm.  Rear tolerance 8 %, stated, not hidden.
+    shows: 2-D 32.1 mm, planes 34.2 mm.  Rear tolerance 8 %, stated, not hidden; the 3-D
+    construction that does hold there, the instant screw, is checked to 1e-4 in
+    ``test_roll_centre_and_camber_gain_instant_screw``.
     """
     c, fit = corners[axle], fits[axle]
     fb = _four_bar(c)
@@ -248,6 +250,89 @@ def test_camber_gain_and_roll_centre_planar(corners, fits, axle):
     figures = summary(c, fit)
     assert figures["roll_centre_height"] == pytest.approx(z_rc - patch[1], rel=rel)
     assert figures["roll_centre_height_path"] == pytest.approx(z_rc - patch[1], rel=rel)
+
+
+# ----------------------------------------------------------------------------- instant screw
+
+_LINKS = (("lower_front", "lower_outer"), ("lower_rear", "lower_outer"),
+          ("upper_front", "upper_outer"), ("upper_rear", "upper_outer"),
+          ("tie_inner", "tie_outer"))
+
+
+def _instant_twist(c: CornerGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity ``v`` of the wheel centre and angular velocity ``w`` of the upright per metre of
+    wheel-centre rise: the instant screw of the 3-D linkage, by linear algebra alone.
+
+    A two-force link of direction ``u`` keeps its length: ``u . (v + w x r) = 0`` with ``r`` its
+    upright end from the wheel centre, i.e. ``u . v + (r x u) . w = 0``; five links and
+    ``v_z = 1`` are six linear equations.  This is the 3-D form of the graphical front-view
+    construction: for a planar corner it IS that construction (``test_instant_screw_planar``).
+    """
+    rows = []
+    for inner, outer in _LINKS:
+        u = getattr(c, outer) - getattr(c, inner)
+        r = getattr(c, outer) - c.wheel_centre
+        rows.append(np.concatenate([u, np.cross(r, u)]))
+    rows.append([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    sol = np.linalg.solve(np.array(rows), [0.0] * 5 + [1.0])
+    return sol[:3], sol[3:]
+
+
+def _screw_figures(c: CornerGeometry) -> tuple[float, float]:
+    """Roll-centre height [m] (the force line normal to the contact patch's front-view path,
+    where it meets the centre line) and camber gain [rad/m] from :func:`_instant_twist`."""
+    v, w = _instant_twist(c)
+    patch = c.contact_patch()
+    vp = v + np.cross(w, patch - c.wheel_centre)
+    a = c.spin_axis
+    camber_rate = -np.cross(w, a)[2] / math.sqrt(1.0 - a[2] ** 2)    # camber = -asin(a_z)
+    return patch[1] * vp[1] / vp[2], camber_rate
+
+
+def test_instant_screw_planar():
+    """For a planar corner (pivot axes along x, every upright point in the plane x = 0, so zero
+    caster and trail) the instant screw's roll centre and camber gain equal the classic
+    graphical front-view construction (IC of the arms' lines, line from the contact patch
+    through it) and the 2-D four-bar's camber gain: 1e-9 m for the roll centre (round-off),
+    1e-6 rad/m for the four-bar's +-0.1 mm central difference (O(h^2): 8e-8 at this step).
+    The corner is an FS-like one: IC 1.7 m inboard, roll centre 29 mm, negative camber gain."""
+    c = CornerGeometry(lower_rear=(-0.2, 0.20, -0.09), lower_front=(0.2, 0.20, -0.09),
+                       lower_outer=(0.0, 0.56, -0.09), upper_rear=(-0.2, 0.28, 0.07),
+                       upper_front=(0.2, 0.28, 0.07), upper_outer=(0.0, 0.53, 0.09),
+                       tie_inner=(0.07, 0.21, 0.0), tie_outer=(0.07, 0.55, 0.0),
+                       wheel_centre=(0.0, 0.60, 0.0), wheel_radius=0.2)
+    fb = _four_bar(c)
+    l1 = np.cross([*fb["pl"], 1.0], [*fb["yz"]["lower_outer"], 1.0])
+    l2 = np.cross([*fb["pu"], 1.0], [*fb["yz"]["upper_outer"], 1.0])
+    ic = np.cross(l1, l2)
+    ic = ic[:2] / ic[2]
+    patch = c.contact_patch()[1:]
+    z_rc = (ic[1] - patch[1]) * patch[0] / (patch[0] - ic[0])
+    h = 1e-4
+    gain_2d = (_four_bar_camber(fb, h) - _four_bar_camber(fb, -h)) / (2 * h)
+    rc, gain = _screw_figures(c)
+    assert 0.02 < rc < 0.04 and gain < 0
+    assert rc == pytest.approx(z_rc, abs=1e-9)
+    assert gain == pytest.approx(gain_2d, abs=1e-6)
+
+
+@pytest.mark.parametrize("axle", ["front", "rear"])
+def test_roll_centre_and_camber_gain_instant_screw(corners, fits, axle):
+    """The library's roll centre (virtual work on the contact patch's path from exact poses,
+    ``kinematic_paths``; used by ``[effects] kinematics``) and camber gain (the fit's slope)
+    against the instant screw of the 3-D linkage, an independent linear-algebra construction
+    (no pose solver, no fit).  The issue's criterion is 2 %; they are the same first-order
+    quantity, so the check is tighter: roll centre 1e-4 relative (central difference at
+    +-0.1 mm, O(h^2), and the pose solver's tolerance), camber gain 0.5 % (the fit's slope; the
+    fit error is 0.0015 deg over +-30 mm).  At the rear the planar constructions miss by 6-13 %
+    (``test_camber_gain_and_roll_centre_planar``): the screw carries the toe link's bump steer
+    and the joints' offset behind the axle, which a front view cannot."""
+    c = corners[axle]
+    rc, gain = _screw_figures(c)
+    figures = summary(c, fits[axle])
+    assert figures["roll_centre_height_path"] == pytest.approx(rc, rel=1e-4)
+    assert figures["camber_gain"] == pytest.approx(gain, rel=5e-3)
+    assert 0.0 < rc < 0.1      # FS roll centres: a few cm above the ground
 
 
 # ----------------------------------------------------------------------------- side view
