@@ -3,7 +3,8 @@
 The corners are the TUM template's (shared/reference/fs-vehicle-figures.md).  References: the
 linkage's own constraints (link lengths), the design pose itself, exact poses on a grid finer than
 the fit's, a planar four-bar linkage and the classic graphical front-view construction solved here
-with 2-D circle intersections, the graphical side-view construction (arm edges extended to the
+with 2-D circle intersections, the instant screw of the 3-D linkage (velocity analysis, linear
+algebra only), the graphical side-view construction (arm edges extended to the
 wheel plane), the paths of the upright's points (virtual work), and the steering-axis angles from
 the ball joints.  Axes ISO 8855 (x forward, y left, z up); every test states its tolerance.
 """
