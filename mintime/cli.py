@@ -141,20 +141,22 @@ def format_comparison(info: dict) -> str:
     """The rigid-vs-compliant table (as the seed thesis' Table 2)."""
     r, c, d = info["rigid"], info["compliant"], info["difference"]
     head = f"  {'':34}{'rigid':>10}{'compliant':>11}{'change':>10}"
-    rows = [("max radial acceleration [g]", r["max_radial_accel_g"], c["max_radial_accel_g"],
-             d["max_radial_accel_g"]["change_pct"], "{:.3f}"),
-            ("mean radial acc., timed laps [g]", r["mean_radial_accel_g"],
-             c["mean_radial_accel_g"], d["mean_radial_accel_g"]["change_pct"], "{:.3f}"),
-            ("elapsed time [s]", r["elapsed_time_s"], c["elapsed_time_s"],
-             d["elapsed_time_s"]["change_pct"], "{:.3f}")]
-    rows += [(f"  {lap} [s]", r["lap_times_s"][lap], c["lap_times_s"][lap],
-              d[f"{lap} [s]"]["change_pct"], "{:.3f}") for lap in r["lap_times_s"]]
+    rows = [("max radial acceleration [g]", "max_radial_accel_g"),
+            ("mean radial acc., timed laps [g]", "mean_radial_accel_g"),
+            ("max longitudinal acceleration [g]", "max_longitudinal_accel_g"),
+            ("elapsed time [s]", "elapsed_time_s")]
+    cells = [(label, r[key], c[key], d[key]) for label, key in rows]
+    cells += [(f"  {lap} [s]", r["lap_times_s"][lap], c["lap_times_s"][lap], d[f"{lap} [s]"])
+              for lap in r["lap_times_s"]]
     lines = [f"mintime compare {info['event']}", head]
-    for label, a, b, pct, fmt in rows:
-        lines.append(f"  {label:<34}{fmt.format(a):>10}{fmt.format(b):>11}{pct:>+9.2f}%")
-    th = info["thesis_table_2"]
-    lines.append(f"  seed thesis (FST 05e): time {th['time_change_pct']:+.2f} %, max radial "
-                 f"acceleration {th['radial_accel_change_pct']:+.2f} %")
+    for label, a, b, change in cells:
+        pct = change["change_pct"]
+        shown = f"{pct:>+9.2f}%" if pct is not None else f"{change['change']:>+8.3f} g"
+        lines.append(f"  {label:<34}{a:>10.3f}{b:>11.3f}{shown}")
+    th = info.get("thesis_table_2")
+    if th:
+        lines.append(f"  seed thesis (FST 05e): time {th['time_change_pct']:+.2f} %, max radial "
+                     f"acceleration {th['radial_accel_change_pct']:+.2f} %")
     return "\n".join(lines)
 
 

@@ -25,12 +25,28 @@ def timed_mask(result: RunResult) -> np.ndarray:
     return np.any([(s >= seg.s_start) & (s <= seg.s_end) for seg in result.event.timed], axis=0)
 
 
+# Below this an acceleration is not a figure of the event (the radial one of a straight-line
+# run): its change is given in g, not in % of almost nothing.
+MIN_ACCEL_FOR_PCT_G = 0.05
+
+
 def figures(result: RunResult) -> dict:
-    """Elapsed time, laps and radial acceleration of one case (radial: |a_y| on the timed laps,
-    maximum and mean -- the steady cornering the thesis compares)."""
-    a_y = np.abs(result.solution["a_y"][timed_mask(result)]) / G
+    """Elapsed time, laps and accelerations of one case on the timed segments: radial |a_y|
+    maximum and mean (the steady cornering the thesis compares) and the maximum longitudinal
+    |a_x| (what an acceleration run compares)."""
+    mask = timed_mask(result)
+    a_y = np.abs(result.solution["a_y"][mask]) / G
+    a_x = np.abs(result.solution["a_x"][mask]) / G
     return {"elapsed_time_s": result.elapsed_time, "lap_times_s": dict(result.lap_times),
-            "max_radial_accel_g": float(a_y.max()), "mean_radial_accel_g": float(a_y.mean())}
+            "max_radial_accel_g": float(a_y.max()), "mean_radial_accel_g": float(a_y.mean()),
+            "max_longitudinal_accel_g": float(a_x.max())}
+
+
+def _change(a: float, b: float, key: str) -> dict:
+    """Compliant-minus-rigid change; ``change_pct`` None for an acceleration too small to be
+    a figure of the event (:data:`MIN_ACCEL_FOR_PCT_G`)."""
+    small = key.endswith("_g") and abs(a) < MIN_ACCEL_FOR_PCT_G
+    return {"change": b - a, "change_pct": None if small else 100 * (b - a) / a}
 
 
 def solve_both(event, spec, intervals=None, progress=None) -> dict[str, RunResult]:
@@ -45,14 +61,17 @@ def comparison(results: dict[str, RunResult]) -> dict:
     """Both cases' figures and the compliant-minus-rigid differences (absolute and %)."""
     fig = {case: figures(r) for case, r in results.items()}
     diff = {}
-    for key in ("elapsed_time_s", "max_radial_accel_g", "mean_radial_accel_g"):
-        a, b = fig["rigid"][key], fig["compliant"][key]
-        diff[key] = {"change": b - a, "change_pct": 100 * (b - a) / a}
+    for key in ("elapsed_time_s", "max_radial_accel_g", "mean_radial_accel_g",
+                "max_longitudinal_accel_g"):
+        diff[key] = _change(fig["rigid"][key], fig["compliant"][key], key)
     for lap in fig["rigid"]["lap_times_s"]:
-        a, b = fig["rigid"]["lap_times_s"][lap], fig["compliant"]["lap_times_s"][lap]
-        diff[f"{lap} [s]"] = {"change": b - a, "change_pct": 100 * (b - a) / a}
-    return {"event": results["rigid"].event.name, **fig, "difference": diff,
-            "thesis_table_2": THESIS}
+        diff[f"{lap} [s]"] = _change(fig["rigid"]["lap_times_s"][lap],
+                                     fig["compliant"]["lap_times_s"][lap], lap)
+    name = results["rigid"].event.name
+    out = {"event": name, **fig, "difference": diff}
+    if name == "skidpad":            # the thesis compares the skid-pad only
+        out["thesis_table_2"] = THESIS
+    return out
 
 
 def most_loaded_corner(result: RunResult) -> str:

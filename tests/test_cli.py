@@ -320,6 +320,27 @@ def test_compare_writes_both_cases(tmp_path, capsys):
     assert (out / "compare.png").stat().st_size > 10_000
 
 
+def test_compare_straight_line_event(tmp_path, capsys):
+    """On the acceleration run the radial acceleration is ~0: its change is printed in g (a
+    percentage of almost nothing would be noise), the longitudinal acceleration's in %, and the
+    thesis' skid-pad figures are not quoted; comparison.json carries ``change_pct`` null."""
+    from mintime.compare import MIN_ACCEL_FOR_PCT_G
+
+    import json
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "acceleration", "--intervals", "15", "--quiet", "--out",
+                 str(out)]) == 0
+    diff = json.loads((out / "comparison.json").read_text())["difference"]
+    assert diff["max_radial_accel_g"]["change_pct"] is None
+    assert diff["max_longitudinal_accel_g"]["change_pct"] is not None
+    lines = {line[:36].strip(): line[36:] for line in capsys.readouterr().out.splitlines()}
+    assert lines["max radial acceleration [g]"].endswith(" g")
+    assert lines["max longitudinal acceleration [g]"].endswith("%")
+    assert float(lines["max longitudinal acceleration [g]"].split()[0]) > MIN_ACCEL_FOR_PCT_G
+    assert not any("seed thesis" in k for k in lines)
+
+
 def test_solve_compliant_flag(tmp_path, capsys):
     """`mintime solve --compliant` solves the compliant model: its channels include the link
     deflection algebraics."""
