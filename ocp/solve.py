@@ -35,11 +35,16 @@ DEFAULT_IPOPT = {
 
 
 class _Progress(ca.Callback):
-    """IPOPT iteration callback printing one overwritten progress line."""
+    """IPOPT iteration callback: one overwritten progress line on a terminal; in a log (a
+    stream that is not a terminal) one line every ``LOG_EVERY`` iterations."""
 
-    def __init__(self, nx: int, ng: int, np_: int, stream, every: int = 1):
+    LOG_EVERY = 10
+
+    def __init__(self, nx: int, ng: int, np_: int, stream):
         ca.Callback.__init__(self)
-        self.nx, self.ng, self.np_, self.stream, self.every, self.it = nx, ng, np_, stream, every, 0
+        self.nx, self.ng, self.np_, self.stream, self.it = nx, ng, np_, stream, 0
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.every = 1 if self.tty else self.LOG_EVERY
         self.construct("progress", {})
 
     def get_n_in(self): return ca.nlpsol_n_out()
@@ -56,7 +61,9 @@ class _Progress(ca.Callback):
     def eval(self, arg):
         self.it += 1
         if self.stream is not None and self.it % self.every == 0:
-            self.stream.write(f"\r  iteration {self.it:4d}   objective {float(arg[1]):10.5f}   ")
+            start, end = ("\r", "   ") if self.tty else ("", "\n")
+            self.stream.write(f"{start}  iteration {self.it:4d}   objective "
+                              f"{float(arg[1]):10.5f}{end}")
             self.stream.flush()
         return [0]
 
@@ -112,7 +119,7 @@ class Solver:
         t0 = time.perf_counter()
         res = self.nlp(**args)
         wall = time.perf_counter() - t0
-        if self._progress is not None and self._progress.stream is not None:
+        if self._progress is not None and self._progress.tty:
             self._progress.stream.write("\n")
         st = self.nlp.stats()
         stats = {"status": st["return_status"], "success": bool(st["success"]),

@@ -1,5 +1,6 @@
 """The transcription against closed forms, with a point-mass model (no vehicle package)."""
 
+import io
 import math
 
 import numpy as np
@@ -79,3 +80,23 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
     for mine, auto in ((jac, jac_auto), (hess, hess_auto), (grad, grad_auto)):
         mine, auto = np.array(ca.densify(mine)), np.array(ca.densify(auto))
         assert np.allclose(mine, auto, rtol=1e-9, atol=1e-9 * np.abs(auto).max())
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+@pytest.mark.parametrize("stream_type", [io.StringIO, _Terminal])
+def test_progress_display(stream_type):
+    """On a terminal one line is overwritten each iteration (carriage returns, one final
+    newline); in a log (not a terminal) one newline-terminated line every 10 iterations and no
+    carriage return, so CI logs stay readable.  Counted against IPOPT's own iteration count."""
+    stream = stream_type()
+    sol = solve(Transcription(_circle_problem(1.5, 9.125, 1.5, 20)), progress=stream)
+    assert sol.stats["success"], sol.stats["status"]
+    text, its = stream.getvalue(), sol.stats["iterations"]
+    if stream_type is _Terminal:
+        assert text.count("\r") == its + 1 and text.count("\n") == 1   # IPOPT calls at it 0 too
+    else:
+        assert "\r" not in text and text.count("\n") == (its + 1) // 10
