@@ -193,19 +193,34 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
 
 
 def format_simulation(name: str, results: dict) -> str:
-    """Rigid vs compliant table of two simulations."""
+    """Rigid vs compliant table of two simulations; a value one case did not reach (it
+    stopped, or no lap was completed) is shown as a dash."""
     r, c = results["rigid"], results["compliant"]
     lines = [f"mintime simulate {name}  ({r.description})",
              f"  {'':34}{'rigid':>10}{'compliant':>11}{'change':>10}"]
 
-    def row(label, a, b):
-        pct = f"{100 * (b - a) / a:+9.2f}%" if a else ""
-        lines.append(f"  {label:<34}{a:>10.3f}{b:>11.3f}{pct}")
-    row("max radial acceleration [g]", r.max_lateral_accel_g, c.max_lateral_accel_g)
-    for i, (a, b) in enumerate(zip(r.lap_times, c.lap_times)):
-        row(f"lap {i + 1} [s]" if len(r.lap_times) > 1 else "lap time [s]", a, b)
-    if not r.lap_times or not c.lap_times:
+    def cell(v):
+        return f"{v:.3f}" if v is not None else "-"
+
+    def row(label, a, b, small=0.0):
+        change = "" if a is None or b is None else f"{b - a:>+8.3f} g" if abs(a) < small \
+            else f"{100 * (b - a) / a:+9.2f}%"
+        lines.append(f"  {label:<34}{cell(a):>10}{cell(b):>11}{change}")
+    row("max radial acceleration [g]", r.max_lateral_accel_g, c.max_lateral_accel_g,
+        report.MIN_ACCEL_FOR_PCT_G)
+    if r.entry_time is not None or c.entry_time is not None:
+        row("start to the timing line [s]", r.entry_time, c.entry_time)
+    n = max(len(r.lap_times), len(c.lap_times))
+    for i in range(n):
+        a, b = (x.lap_times[i] if i < len(x.lap_times) else None for x in (r, c))
+        row(f"lap {i + 1} [s]" if n > 1 else "lap time [s]", a, b)
+    if n == 0:
         lines.append("  no lap completed in the simulated time")
+    for case, res in results.items():
+        if res.stopped:
+            lines.append(f"  {case} car: {res.stopped}: it left the states the model can be "
+                         "integrated through (it spun, or a wheel locked or lifted); its rows "
+                         "above are what it completed before")
     return "\n".join(lines)
 
 

@@ -25,11 +25,6 @@ def timed_mask(result: RunResult) -> np.ndarray:
     return np.any([(s >= seg.s_start) & (s <= seg.s_end) for seg in result.event.timed], axis=0)
 
 
-# Below this an acceleration is not a figure of the event (the radial one of a straight-line
-# run): its change is given in g, not in % of almost nothing.
-MIN_ACCEL_FOR_PCT_G = 0.05
-
-
 def figures(result: RunResult) -> dict:
     """Elapsed time, laps and accelerations of one case on the timed segments: radial |a_y|
     maximum and mean (the steady cornering the thesis compares) and the maximum longitudinal
@@ -44,8 +39,8 @@ def figures(result: RunResult) -> dict:
 
 def _change(a: float, b: float, key: str) -> dict:
     """Compliant-minus-rigid change; ``change_pct`` None for an acceleration too small to be
-    a figure of the event (:data:`MIN_ACCEL_FOR_PCT_G`)."""
-    small = key.endswith("_g") and abs(a) < MIN_ACCEL_FOR_PCT_G
+    a figure of the event (:data:`mintime.report.MIN_ACCEL_FOR_PCT_G`)."""
+    small = key.endswith("_g") and abs(a) < report.MIN_ACCEL_FOR_PCT_G
     return {"change": b - a, "change_pct": None if small else 100 * (b - a) / a}
 
 

@@ -27,6 +27,10 @@ from mintime.run import RunResult
 from ocp.solution import Solution
 from vehicle.context import G  # the a_x_g, a_y_g channels use the same g
 
+# Below this an acceleration is not a figure of the event (the radial one of a straight-line
+# run): tables give its change in g, not in % of almost nothing.
+MIN_ACCEL_FOR_PCT_G = 0.05
+
 WHEELS = ("fl", "fr", "rl", "rr")
 RESULT_FILES = ("summary.json", "channels.csv", "track.png", "channels.png", "gg.png")
 UNITS_NOTE = ("SI units unless the key or column says otherwise: *_s in s, *_g in multiples of "

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mintime.errors import InputError, SolveError
+from mintime.errors import InputError
 from ocp.model import Model
 from ocp.simulate import SimulationError, add_planar_pose, simulate
 from vehicle.context import G
@@ -85,8 +85,13 @@ def read_inputs(path: str) -> DriverInputs:
 
 
 def run_inputs(model: Model, inputs: DriverInputs, x0: dict[str, float], p: np.ndarray,
-               duration: float, stop=None) -> dict[str, np.ndarray]:
-    """Simulate the time-domain ``model`` (with pose states added) driven by ``inputs``."""
+               duration: float, stop=None) -> tuple[dict[str, np.ndarray], str | None]:
+    """Simulate the time-domain ``model`` (with pose states added) driven by ``inputs``.
+
+    Returns the channels and None, or -- if the integrator could not go on (the car spun, a
+    wheel locked or lifted: states the DAE cannot be integrated through) -- the channels up to
+    there and a note saying where and why it stopped.
+    """
     sim = add_planar_pose(model)
     t = np.arange(0.0, duration + DT / 2, DT)
     drive = inputs.at(t)
@@ -102,21 +107,23 @@ def run_inputs(model: Model, inputs: DriverInputs, x0: dict[str, float], p: np.n
     z0 = np.array([state0.get("v_x", 0.0) * state0.get("psi_dot", 0.0) if v.name == "a_y"
                    else 0.0 for v in sim.algebraics])
     try:
-        return simulate(sim, x, z0, p, t, u, stop)
+        return simulate(sim, x, z0, p, t, u, stop), None
     except SimulationError as exc:
-        raise SolveError(f"the simulation stopped: {str(exc).rstrip('.')}. Hint: with these inputs the "
-                         "car left the states the DAE can be integrated through (it spun, or a "
-                         "wheel locked or lifted) -- inputs made for another car, or abrupt "
-                         "ones; check the inputs, or replay a shorter stretch") from None
+        return exc.partial, f"stopped at t = {exc.t:.2f} s (IDAS: {exc.reason})"
 
 
 @dataclass
 class SimulationResult:
-    """A simulated run: channels against time, the crossings of the timing line, the inputs."""
+    """A simulated run: channels against time, lap times from the crossings of the timing line,
+    what was simulated.  ``entry_time`` [s] is the time from the start to the first crossing
+    when the run starts off the line (a replay from the event's start), else None; ``stopped``
+    says where and why the integration ended early (None: it ran to the end)."""
 
     channels: dict[str, np.ndarray]
     lap_times: list[float]
     description: str
+    entry_time: float | None = None
+    stopped: str | None = None
 
     @property
     def max_lateral_accel_g(self) -> float:
@@ -158,11 +165,12 @@ def skidpad_constant(model: Model, p: np.ndarray, event, sol) -> SimulationResul
     held = {k: float(np.mean(sol[k][on_lap])) for k in INPUTS}
     inputs = constant_inputs(held["delta_sw"], held["throttle"], held["f_brake_pedal"])
     stop = _Crossings(laps=1)
-    ch = run_inputs(model, inputs, line_start_state(event, sol, seg.s_start), p, 15.0, stop)
+    ch, stopped = run_inputs(model, inputs, line_start_state(event, sol, seg.s_start), p, 15.0,
+                             stop)
     laps = [stop.times[0]] if stop.times else []
     text = (f"constant inputs: delta_sw {np.degrees(held['delta_sw']):.1f} deg, throttle "
             f"{100 * held['throttle']:.1f} %, from the start of the timed right lap")
-    return SimulationResult(ch, laps, text)
+    return SimulationResult(ch, laps, text, stopped=stopped)
 
 
 def both_cases(spec, event, inputs: DriverInputs | None, sol=None) -> dict:
@@ -174,24 +182,23 @@ def both_cases(spec, event, inputs: DriverInputs | None, sol=None) -> dict:
     for case in ("rigid", "compliant"):
         model = build_vehicle(spec.with_values(compliance=(case == "compliant")))
         p = model.parameter_values()
-        try:
-            if inputs is None:
-                out[case] = skidpad_constant(model, p, event, sol)
-            else:
-                x, y, psi = (float(v[0]) for v in event.line.pose(np.array([0.0])))
-                out[case] = replay(model, p, inputs, {"x_pos": x, "y_pos": y, "psi": psi})
-        except SolveError as exc:
-            raise SolveError(f"{case} car: {exc}") from None
+        if inputs is None:
+            out[case] = skidpad_constant(model, p, event, sol)
+        else:
+            x, y, psi = (float(v[0]) for v in event.line.pose(np.array([0.0])))
+            out[case] = replay(model, p, inputs, {"x_pos": x, "y_pos": y, "psi": psi})
     return out
 
 
 def replay(model: Model, p: np.ndarray, inputs: DriverInputs, x0: dict) -> SimulationResult:
-    """Inputs from a file, from the state ``x0``, for the file's duration; every crossing of the
-    timing line is reported (the lap times are the differences)."""
+    """Inputs from a file, from the state ``x0`` (the event's start, before the timing line),
+    for the file's duration: the time to the first crossing of the timing line is the entry,
+    the times between later crossings are the laps."""
     stop = _Crossings(laps=10**6, t_min=0.5)
-    ch = run_inputs(model, inputs, x0, p, float(inputs.t[-1]), stop)
-    laps = list(np.diff([0.0] + stop.times)) if stop.times else []
-    return SimulationResult(ch, laps, f"inputs replayed for {inputs.t[-1]:.2f} s")
+    ch, stopped = run_inputs(model, inputs, x0, p, float(inputs.t[-1]), stop)
+    entry = stop.times[0] if stop.times else None
+    return SimulationResult(ch, list(np.diff(stop.times)), f"inputs replayed for "
+                            f"{inputs.t[-1]:.2f} s", entry, stopped)
 
 
 def replay_segment(model: Model, p: np.ndarray, event, sol, seg) -> SimulationResult:
@@ -202,5 +209,7 @@ def replay_segment(model: Model, p: np.ndarray, event, sol, seg) -> SimulationRe
     keep = sol["t"] >= t0 - 0.1
     inputs = DriverInputs(sol["t"][keep] - t0, {k: sol[k][keep] for k in INPUTS})
     stop = _Crossings(laps=1)
-    ch = run_inputs(model, inputs, start, p, 2.0 * (sol.elapsed(seg.s_start, seg.s_end)), stop)
-    return SimulationResult(ch, stop.times[:1], f"optimal inputs replayed over {seg.name}")
+    ch, stopped = run_inputs(model, inputs, start, p, 2.0 * sol.elapsed(seg.s_start, seg.s_end),
+                             stop)
+    return SimulationResult(ch, stop.times[:1], f"optimal inputs replayed over {seg.name}",
+                            stopped=stopped)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 
 import casadi as ca
 import numpy as np
@@ -18,11 +19,12 @@ from ocp.model import Model, ModelBuilder
 
 
 class SimulationError(RuntimeError):
-    """The integrator could not continue; ``t`` is where it stopped."""
+    """The integrator could not continue; ``t`` is where it stopped, ``reason`` the integrator's
+    status, ``partial`` the channels up to there (as :func:`simulate` returns them)."""
 
-    def __init__(self, t: float, reason: str):
+    def __init__(self, t: float, reason: str, partial: dict | None = None):
         super().__init__(f"the integrator failed at t = {t:.4f} s: {reason}")
-        self.t = t
+        self.t, self.reason, self.partial = t, reason, partial
 
 
 @contextlib.contextmanager
@@ -114,7 +116,10 @@ def simulate(model: Model, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, t: np.
             with _quiet_stderr():
                 res = step(x0=X[-1], z0=Z[-1], p=np.concatenate([u[:, k], p]))
         except RuntimeError as exc:
-            raise SimulationError(float(t[k]), str(exc).strip().splitlines()[-1]) from None
+            msg = str(exc).strip().splitlines()[-1]
+            status = re.search(r"IDA_[A-Z_]+", msg)
+            raise SimulationError(float(t[k]), status.group(0) if status else msg,
+                                  _channels(model, t[:done], X, Z, u, p)) from None
         X.append(np.array(res["xf"]).ravel())
         Z.append(np.array(res["zf"]).ravel())
         done = k + 2

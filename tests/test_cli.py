@@ -324,7 +324,7 @@ def test_compare_straight_line_event(tmp_path, capsys):
     """On the acceleration run the radial acceleration is ~0: its change is printed in g (a
     percentage of almost nothing would be noise), the longitudinal acceleration's in %, and the
     thesis' skid-pad figures are not quoted; comparison.json carries ``change_pct`` null."""
-    from mintime.compare import MIN_ACCEL_FOR_PCT_G
+    from mintime.report import MIN_ACCEL_FOR_PCT_G
 
     import json
 

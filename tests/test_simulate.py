@@ -7,9 +7,9 @@ import pytest
 from mintime.cli import main
 from mintime.errors import InputError
 from mintime.run import run
-from mintime.simulate import read_inputs, replay_segment
+from mintime.simulate import SimulationResult, read_inputs, replay_segment
 from ocp.model import ModelBuilder
-from ocp.simulate import simulate
+from ocp.simulate import SimulationError, simulate
 from tracks.events import skidpad
 from vehicle.model import build_vehicle, load
 
@@ -29,6 +29,43 @@ def test_integrator_matches_closed_form():
     t = np.linspace(0.0, 2.0, 41)
     ch = simulate(m, np.zeros(2), np.zeros(1), np.array([2.0]), t, np.full((1, 40), 1.0))
     assert np.allclose(ch["x"], 3.0 * t**2 / 2, atol=1e-6)
+
+
+def test_integrator_failure_keeps_the_partial_run():
+    """x' = x^2 from x = 1 blows up at t = 1 (x = 1 / (1 - t)): the integrator stops there with
+    SimulationError at t within one 0.05 s step of 1, and the channels it reached follow the
+    closed form (1e-5 relative: integrator tolerances 1e-8, x up to ~20)."""
+    b = ModelBuilder("blowup")
+    x = b.state("x", "-")
+    u = b.control("u", "-")
+    z = b.algebraic("z", "-")
+    b.set_der(x, z + 0 * u)
+    b.subject_to_eq("square", z - x**2, "-")
+    t = np.linspace(0.0, 2.0, 41)
+    with pytest.raises(SimulationError, match="failed at t") as info:
+        simulate(b.build(), np.ones(1), np.ones(1), np.zeros(0), t, np.zeros((1, 40)))
+    assert 0.9 <= info.value.t <= 1.0
+    part = info.value.partial
+    assert part["t"][-1] < 1.0 and len(part["t"]) >= 18
+    assert np.allclose(part["x"], 1.0 / (1.0 - part["t"]), rtol=1e-5)
+
+
+def test_simulation_table_marks_what_a_stopped_car_did_not_reach():
+    """A case that stopped early shows dashes for the laps it did not complete, no change for
+    them, and one line saying where and why it stopped."""
+    from mintime.cli import format_simulation
+
+    ch = {"a_y": np.array([0.0, 14.0])}
+    rigid = SimulationResult(ch, [4.7, 4.71], "replay", entry_time=1.75)
+    compliant = SimulationResult(ch, [7.9], "replay", entry_time=1.99,
+                                 stopped="stopped at t = 12.88 s (IDAS: IDA_CONV_FAIL)")
+    text = format_simulation("skidpad", {"rigid": rigid, "compliant": compliant})
+    rows = {line[:36].strip(): line[36:].split() for line in text.splitlines()[2:]}
+    assert rows["lap 2 [s]"] == ["4.710", "-"]
+    assert rows["lap 1 [s]"] == ["4.700", "7.900", "+68.09%"]
+    assert rows["start to the timing line [s]"][:2] == ["1.750", "1.990"]
+    assert "compliant car: stopped at t = 12.88 s (IDAS: IDA_CONV_FAIL)" in text
+    assert "rigid car:" not in text
 
 
 def test_replayed_optimal_inputs_give_the_optimal_lap_time():
