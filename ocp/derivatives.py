@@ -128,10 +128,10 @@ def _gradient(tr, grad: ca.Function, var: np.ndarray, wl, W, h, r) -> ca.Functio
     """``grad_f``: the objective's linear part plus the scattered per-interval cost gradients."""
     N, nV = tr.grid.n_intervals, tr.V.numel()
     X = np.array(tr.split(ca.DM(np.arange(nV)))["X"], dtype=int)
-    io = tr.objective_index
-    rows = np.concatenate([var.ravel(), [X[io, -1], X[io, 0]]]).tolist()
+    io, c = tr.objective_index, tr.objective_node_weights
+    nodes = np.flatnonzero(c)
+    rows = np.concatenate([var.ravel(), X[io, nodes]]).tolist()
     scatter = ca.DM(ca.Sparsity.triplet(nV, len(rows), rows, list(range(len(rows)))), 1.0)
-    values = ca.vertcat(ca.vec(grad.map(N)(wl, W, h, r)),
-                        ca.DM([tr.objective_scale, -tr.objective_scale]))
+    values = ca.vertcat(ca.vec(grad.map(N)(wl, W, h, r)), ca.DM(c[nodes] * tr.objective_scale))
     g = ca.densify(ca.mtimes(scatter, values))     # sums where rows repeat
     return ca.Function("nlp_grad_f", [tr.V, tr.P], [tr.f, g], ["x", "p"], ["f", "grad_f_x"])

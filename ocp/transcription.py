@@ -69,6 +69,7 @@ class Problem:
     guess: Callable[[np.ndarray], dict[str, np.ndarray]] | None = None
     degree: int = 3
     scheme: str = "radau"
+    objective_weight: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 @dataclass
@@ -249,11 +250,26 @@ class Transcription:
         cost_fn = ca.Function("interval_cost", args, [self.interval.call(args)[4]])
         cost = cost_fn.map(N)(b["X"][:, :-1], b["XC"], b["U"], b["ZC"], self._stage_matrix(), h, r)
         self.objective_index, self.objective_scale = io, sx[io]
-        self.f = (b["X"][io, -1] - b["X"][io, 0]) * sx[io] + ca.sum2(cost)
+        self.objective_node_weights = self._node_weights()
+        self.f = ca.dot(ca.DM(self.objective_node_weights), b["X"][io, :].T) * sx[io] + \
+            ca.sum2(cost)
         self.g = ca.vertcat(*g)
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.n_constraint_rows = {"collocation": self.nx * N * d, "continuity": self.nx * N}
         self.lbx, self.ubx = self._bounds()
+
+    def _node_weights(self) -> np.ndarray:
+        """Coefficients ``c_k`` of the objective state at the mesh nodes: the objective
+        ``sum_i w_i (x_(i+1) - x_i) = sum_k c_k x_k`` with ``w_i`` the interval weights
+        (``problem.objective_weight`` at the interval midpoints, default 1)."""
+        mesh = self.grid.mesh
+        if self.problem.objective_weight is None:
+            w = np.ones(len(mesh) - 1)
+        else:
+            w = np.asarray(self.problem.objective_weight(0.5 * (mesh[:-1] + mesh[1:])), float)
+            if w.shape != (len(mesh) - 1,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+                raise ValueError("objective_weight must give one finite weight >= 0 per interval")
+        return np.concatenate([[0.0], w]) - np.concatenate([w, [0.0]])
 
     def _var_bounds(self, vars_, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lo = np.empty((len(vars_), len(s)))

@@ -41,15 +41,54 @@ def test_circle_lap_time_is_the_friction_limit(scheme):
 def test_standing_start_constant_acceleration():
     """Standing start, acceleration capped at a_max = 5 m/s^2 below friction: t = sqrt(2 L / a).
     The speed ~ sqrt(s) is singular at s = 0; a graded mesh keeps the error small: 0.1 %."""
-    model = point_mass(mu=1.5, a_max=5.0)
     length = 50.0
-    mesh = np.concatenate([[0.0], np.geomspace(1e-3, length, 60)])
-    pb = Problem(model=model, mesh=mesh, stage={"kappa": lambda s: 0 * s},
-                 bounds={"n": (-1.0, 1.0)}, initial={"t": 0.0, "v_x": 0.0, "n": 0.0, "xi": 0.0},
-                 guess=lambda s: {"v_x": np.sqrt(2 * 5.0 * s) + 0.1, "t": np.sqrt(2 * s / 5.0)})
-    sol = solve(Transcription(pb))
+    sol = solve(Transcription(_straight_problem(length)))
     assert sol.stats["success"], sol.stats["status"]
     assert sol.elapsed(0.0, length) == pytest.approx(math.sqrt(2 * length / 5.0), rel=1e-3)
+
+
+def _straight_problem(length: float, weight=None) -> Problem:
+    model = point_mass(mu=1.5, a_max=5.0)
+    mesh = np.concatenate([[0.0], np.geomspace(1e-3, length, 60)])
+    return Problem(model=model, mesh=mesh, stage={"kappa": lambda s: 0 * s},
+                   bounds={"n": (-1.0, 1.0)}, initial={"t": 0.0, "v_x": 0.0, "n": 0.0, "xi": 0.0},
+                   guess=lambda s: {"v_x": np.sqrt(2 * 5.0 * s) + 0.1, "t": np.sqrt(2 * s / 5.0)},
+                   objective_weight=weight)
+
+
+def test_weighted_objective_straight_line():
+    """Interval weights w_i on the elapsed time (``Problem.objective_weight``).  From a standing
+    start, full acceleration reaches every point as early as possible, so it stays optimal for
+    any positive weights: t(L) = sqrt(2 L / a) within 0.1 % (as unweighted), and the objective
+    is sum w_i (t_(i+1) - t_i) from the solution's node times (1e-6 relative)."""
+    length = 50.0
+    weight = lambda s: np.where(s < 20.0, 1.0, 0.05)        # noqa: E731
+    sol = solve(Transcription(_straight_problem(length, weight)))
+    assert sol.stats["success"], sol.stats["status"]
+    assert sol.elapsed(0.0, length) == pytest.approx(math.sqrt(2 * length / 5.0), rel=1e-3)
+    w = weight(0.5 * (sol.mesh[:-1] + sol.mesh[1:]))
+    assert sol.stats["objective"] == pytest.approx(np.dot(w, np.diff(sol.nodes["t"])), rel=1e-6)
+    with pytest.raises(ValueError, match="one finite weight >= 0 per interval"):
+        Transcription(_straight_problem(length, lambda s: -np.ones_like(s)))
+
+
+def test_weighted_objective_buys_a_run_up_on_the_circle():
+    """On the periodic circle with the time of the first third weighted 1 and the rest 0.05,
+    the car uses the cheap part as a run-up (wide and fast, then spiralling in): the heavy
+    third takes less than a third of the steady lap 2 pi sqrt(R / (mu g)), which the
+    unweighted optimum drives (by more than 1 %, far above the 0.1 % discretisation error;
+    measured 1.332 s against 1.508 s),
+    and the whole lap is slower than steady."""
+    mu, r_c, half = 1.5, 9.125, 1.5
+    pb = _circle_problem(mu, r_c, half, 60)
+    third = pb.mesh[-1] / 3
+    pb.mesh = np.unique(np.concatenate([pb.mesh, [third]]))
+    pb.objective_weight = lambda s: np.where(s < third, 1.0, 0.05)
+    sol = solve(Transcription(pb))
+    assert sol.stats["success"], sol.stats["status"]
+    steady = 2 * math.pi * math.sqrt((r_c - half) / (mu * G))
+    assert sol.elapsed(0.0, third) < 0.99 * steady / 3
+    assert sol.elapsed(0.0, pb.mesh[-1]) > steady
 
 
 @pytest.mark.parametrize("scheme", ["radau", "legendre"])
@@ -64,6 +103,7 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
 
     pb = _circle_problem(1.5, 9.125, 1.5, 12, scheme)
     pb.regularisation = {"a_y": 0.3}       # a non-zero cost gradient and Hessian
+    pb.objective_weight = lambda s: np.where(s < 20.0, 1.0, 0.3)    # weighted elapsed time
     tr = Transcription(pb)
     funs = structured_derivatives(tr, tr.interval)
     rng = np.random.default_rng(1)
