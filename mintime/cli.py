@@ -41,6 +41,24 @@ def intervals_arg(text: str) -> int:
     return value
 
 
+def untimed_weight_arg(text: str) -> float:
+    """argparse type of ``--untimed-weight``: a number in (0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(
+            f"must be a number in (0, 1] (1: the whole run; about 0.02: the timed laps "
+            f"alone), got {text!r}")
+    return value
+
+
+UNTIMED_HELP = ("weight of the time outside the timed segments in the objective, (0, 1]: 1 "
+                "(default) minimises the whole run; a small value such as 0.02 minimises the "
+                "event's score itself, the untimed laps becoming a run-up (slower to solve)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mintime``."""
     parser = argparse.ArgumentParser(
@@ -62,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     solve.add_argument("--compliant", action="store_true",
                        help="elastic suspension links and steering shaft ([effects] compliance)")
+    solve.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
+                       help=UNTIMED_HELP)
     comp = sub.add_parser("compare", help="solve rigid and compliant and compare them",
                           description="Solve the event with rigid and with compliant suspension "
                                       "links and steering, and compare (seed thesis Table 2).")
@@ -73,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--out", metavar="DIR", type=Path, default=None,
                       help="write rigid/, compliant/, comparison.json and compare.png here")
     comp.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+    comp.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
+                      help=UNTIMED_HELP)
     sim = sub.add_parser("simulate", help="forward-simulate the car with given driver inputs",
                          description="Integrate the vehicle model in time with driver inputs "
                                      "held constant (skid-pad, as the seed thesis) or read "
@@ -129,7 +151,8 @@ def cmd_solve(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     out_dir = args.out if args.out is not None else Path("results") / event.name
     report.check_out_dir(out_dir)
     try:
-        result = runner.run(event, spec, args.intervals, None if args.quiet else stderr)
+        result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
+                            untimed_weight=args.untimed_weight)
     except SolveError as exc:
         raise SolveError(f"{exc}{_previous_note(out_dir)}") from None
     info = report.write_results(result, out_dir)
@@ -168,7 +191,8 @@ def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int
     spec = vehicle_model.load(args.vehicle)
     if args.out is not None:
         compare.check_out_dir(args.out)
-    results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr)
+    results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr,
+                                 args.untimed_weight)
     info = compare.write(results, args.out) if args.out is not None else \
         compare.comparison(results)
     print(format_comparison(info), file=stdout)

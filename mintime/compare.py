@@ -44,11 +44,13 @@ def _change(a: float, b: float, key: str) -> dict:
     return {"change": b - a, "change_pct": None if small else 100 * (b - a) / a}
 
 
-def solve_both(event, spec, intervals=None, progress=None) -> dict[str, RunResult]:
+def solve_both(event, spec, intervals=None, progress=None,
+               untimed_weight: float = 1.0) -> dict[str, RunResult]:
     """The event for the car with compliance off, then on (started from the rigid optimum)."""
-    rigid = run(event, spec.with_values(compliance=False), intervals, progress)
+    rigid = run(event, spec.with_values(compliance=False), intervals, progress,
+                untimed_weight=untimed_weight)
     compliant = run(event, spec.with_values(compliance=True), intervals, progress,
-                    start=rigid.solution)
+                    start=rigid.solution, untimed_weight=untimed_weight)
     return {"rigid": rigid, "compliant": compliant}
 
 

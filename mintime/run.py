@@ -33,6 +33,10 @@ RATE_WEIGHTS = {"delta_sw_rate": 1e-3, "throttle_rate": 1e-3, "f_brake_pedal_rat
 # press both; without it the optimum is not unique where braking with throttle costs no time.
 OVERLAP_WEIGHT = 1e-2
 
+# Friction coefficient of the first guess's point mass, scaled by the tyre file's friction
+# scalings (the shipped tyre peaks near 1.4 with the default car's loads).
+GUESS_MU = 1.4
+
 
 @dataclass
 class RunResult:
@@ -44,6 +48,7 @@ class RunResult:
     lap_times: dict[str, float]
     elapsed_time: float
     timings: dict[str, float] = field(default_factory=dict)
+    untimed_weight: float = 1.0
 
 
 def make_mesh(event: Event, intervals: int) -> np.ndarray:
@@ -139,8 +144,27 @@ def _drive(spec: VehicleSpec, mu: float):
     return lambda v: min(traction, torque, power / max(v, 0.1))
 
 
-def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int) -> Problem:
-    """The minimum-time problem of ``event`` for the car ``spec``."""
+def timed_weight(event: Event, untimed_weight: float):
+    """Objective weight per interval: 1 inside the event's timed segments, ``untimed_weight``
+    elsewhere (interval midpoints; the segments' ends are mesh nodes, see :func:`make_mesh`)."""
+    def weight(s: np.ndarray) -> np.ndarray:
+        inside = np.any([(s > seg.s_start) & (s < seg.s_end) for seg in event.timed], axis=0)
+        return np.where(inside, 1.0, untimed_weight)
+    return weight
+
+
+def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int,
+                 untimed_weight: float = 1.0) -> Problem:
+    """The minimum-time problem of ``event`` for the car ``spec``.
+
+    The objective is the elapsed time of the whole run with the time outside the timed segments
+    weighted by ``untimed_weight`` (0 < w <= 1): 1 minimises the whole run, whose timed laps are
+    then near steady state; a small weight minimises the event's score itself, the untimed
+    parts becoming the run-up to the timed ones.
+    """
+    if not 0.0 < untimed_weight <= 1.0:
+        raise InputError(f"untimed weight {untimed_weight!r} is out of range; give a number in "
+                         "(0, 1]: 1 for the whole run, about 0.02 for the score alone")
     line = event.line
     if event.start == "standing":
         initial = {k: 0.0 for k in ("v_x", "v_y", "psi_dot", "n", "xi", "t", "f_brake_pedal",
@@ -153,7 +177,9 @@ def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int) 
         model=model, mesh=make_mesh(event, intervals),
         stage={"kappa": lambda s: line.curvature(s - 1e-7)},   # interval's own side of a jump
         bounds=_bounds(event, spec["width"]), initial=initial, periodic=periodic,
-        regularisation=dict(RATE_WEIGHTS), lagrange={"pedal_overlap": OVERLAP_WEIGHT}, guess=_guess(event, spec, 1.4),
+        regularisation=dict(RATE_WEIGHTS), lagrange={"pedal_overlap": OVERLAP_WEIGHT},
+        guess=_guess(event, spec, GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])),
+        objective_weight=None if untimed_weight == 1.0 else timed_weight(event, untimed_weight),
     )
 
 
@@ -177,17 +203,19 @@ def guess_from(sol: Solution):
 
 
 def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=None,
-        ipopt: dict | None = None, start: Solution | None = None) -> RunResult:
+        ipopt: dict | None = None, start: Solution | None = None,
+        untimed_weight: float = 1.0) -> RunResult:
     """Solve ``event`` for ``spec``; raise :class:`SolveError` if IPOPT did not converge.
 
     ``start``: an earlier solution of the same event to start from (e.g. the rigid car's for the
     compliant one); the barrier then starts small (``mu_init`` 1e-4), as the guess is close.
+    ``untimed_weight``: see :func:`make_problem`.
     """
     t0 = time.perf_counter()
     n = intervals or DEFAULT_INTERVALS.get(event.name) or \
         max(50, int(event.line.length / DEFAULT_SPACING))
     model = build_spatial(spec)
-    problem = make_problem(event, spec, model, n)
+    problem = make_problem(event, spec, model, n, untimed_weight)
     if start is not None:
         problem.guess = guess_from(start)
         ipopt = {"mu_init": 1e-4, **(ipopt or {})}
@@ -202,4 +230,4 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     laps = lap_times(event, sol)
     timings = {"build_s": solver.build_time_s, "solve_s": sol.stats["solve_time_s"],
                "total_s": time.perf_counter() - t0}
-    return RunResult(event, spec, sol, laps, score(event, laps), timings)
+    return RunResult(event, spec, sol, laps, score(event, laps), timings, untimed_weight)

@@ -92,6 +92,17 @@ def test_bad_intervals_exit_2_naming_the_option(capsys, monkeypatch, value):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("command", ["solve", "compare"])
+@pytest.mark.parametrize("value", ["0", "-0.1", "1.5", "nan", "w"])
+def test_bad_untimed_weight_exit_2_naming_the_option(capsys, monkeypatch, command, value):
+    monkeypatch.setattr(mintime.run, "run", _no_run)
+    code = main([command, "skidpad", "--untimed-weight", value])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "--untimed-weight" in err and "(0, 1]" in err and repr(value) in err
+    assert "Traceback" not in err
+
+
 def test_missing_vehicle_file_exits_2_naming_it(capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(mintime.run, "run", _no_run)
     missing = tmp_path / "no_such_car.toml"
@@ -192,6 +203,7 @@ def test_summary_has_the_required_keys(solved):
     assert info["vehicle_file"] == str(DEFAULT_VEHICLE)
     assert info["vehicle_sha256"] == solved["result"].spec.sha256
     assert info["intervals"] == len(solved["result"].solution.mesh) - 1
+    assert info["untimed_weight"] == 1.0
     assert info["mintime_version"] == __version__
     assert math.isclose(info["elapsed_time_s"], sum(info["lap_times_s"].values()))
     assert 3.0 < info["elapsed_time_s"] < 6.0      # FS acceleration runs: about 3.5-5 s
@@ -250,7 +262,7 @@ def test_plots_exist(solved):
 def test_progress_goes_to_stderr_unless_quiet(capsys, monkeypatch, solved, tmp_path):
     seen = []
 
-    def fake(event, spec, intervals=None, progress=None, ipopt=None):
+    def fake(event, spec, intervals=None, progress=None, ipopt=None, untimed_weight=1.0):
         seen.append((intervals, progress))
         return solved["result"]
     monkeypatch.setattr(mintime.run, "run", fake)

@@ -49,6 +49,20 @@ def test_acceleration_regression(accel):
     assert accel.elapsed_time == pytest.approx(ACCELERATION_S, rel=REGRESSION_RTOL)
 
 
+def test_score_objective_trades_the_run_for_the_timed_laps(spec):
+    """``untimed_weight`` w < 1 minimises timed + w untimed.  Optimality of both solves gives
+    T(w) + w U(w) <= T(1) + w U(1) and T(1) + U(1) <= T(w) + U(w), hence U(w) >= U(1) and
+    T(w) <= T(1): the timed laps get faster and the rest of the run slower.  Checked on the
+    skid-pad at 30 intervals (w = 0.02): measured T 4.724 -> 4.647 s (-1.6 %, the wide, fast
+    run-up lap), whole run 21.40 -> 21.83 s.  The margins (0.5 %, 0.5 %) are far above the
+    solver tolerance, so a regression of the weighting (or a local optimum) is caught."""
+    whole = run(skidpad(), spec, intervals=30)
+    score = run(skidpad(), spec, intervals=30, untimed_weight=0.02)
+    assert score.untimed_weight == 0.02
+    assert score.elapsed_time < 0.995 * whole.elapsed_time
+    assert score.solution.nodes["t"][-1] > 1.005 * whole.solution.nodes["t"][-1]
+
+
 @pytest.mark.parametrize("event, result", [("skidpad", "skid"), ("acceleration", "accel")])
 def test_mesh_convergence(event, result, spec, request):
     """Doubling the default number of intervals changes the elapsed time by less than 0.1 %
