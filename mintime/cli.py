@@ -125,6 +125,13 @@ def format_table(result: RunResult, out_dir: Path, info: dict) -> str:
         ("max longitudinal acceleration", f"{info['max_longitudinal_accel_g']:.2f} g", 2),
         ("max speed", f"{info['max_speed_kmh']:.1f} km/h", 2),
         ("solver", f"{stats['status']}, {stats['iterations']} iterations", 2),
+    ]
+    mirror = stats.get("mirror") or {}
+    if mirror.get("resolved"):
+        kept = "kept" if mirror["improved"] else "not better, first kept"
+        rows.append(("", f"(laps differed by {100 * abs(mirror['asymmetry']):.1f} %: solved "
+                         f"again from the faster lap's mirror image, {kept})", 2))
+    rows += [
         ("solve time (IPOPT)", f"{info['solve_time_s']:.1f} s", 2),
         ("total time", f"{info['total_time_s']:.1f} s", 2),
         ("results", f"{out_dir}/", 2),

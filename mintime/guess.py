@@ -43,3 +43,39 @@ def _step(v: float, kappa: float, mu: float, ds: float, drive) -> float:
     if drive is not None:
         a = min(a, drive(v))
     return float(np.sqrt(v * v + 2.0 * a * ds))
+
+
+def mirrored(sol, source, target, run_up: float, mirror):
+    """Guess from a solution with the stretch ``[target.s_start - run_up, target.s_end]``
+    replaced by the mirror image of the same stretch before ``source`` (the skid-pad's left
+    circle driven as its right one, reflected).
+
+    ``sol``: a :class:`ocp.solution.Solution` of the event; ``source``, ``target``: timed
+    segments (``s_start``, ``s_end``) of equal length; ``mirror(name) -> (name', sign)``: the
+    reflection of a variable (``vehicle.symmetry.mirror``).  The time ``t`` is shifted so that it
+    stays continuous: inside the stretch it runs as the source's, after it the original's plus
+    the difference of the two stretches' durations.
+    """
+    offset = target.s_start - source.s_start
+    lo, hi = target.s_start - run_up, target.s_end
+
+    def at(name, s):
+        return np.interp(s, sol.s, sol.channels[name])
+
+    def guess(s):
+        s = np.asarray(s, float)
+        inside = (s >= lo) & (s <= hi)
+        out = {}
+        for name in sol.channels:
+            other, sign = mirror(name)
+            if name == "t" or other not in sol.channels:
+                out[name] = at(name, s)
+                continue
+            out[name] = np.where(inside, sign * at(other, s - offset), at(name, s))
+        if "t" in sol.channels:
+            t_src = at("t", s - offset) - at("t", lo - offset)
+            gain = (at("t", hi - offset) - at("t", lo - offset)) - (at("t", hi) - at("t", lo))
+            out["t"] = np.where(s < lo, at("t", s),
+                                np.where(inside, at("t", lo) + t_src, at("t", s) + gain))
+        return out
+    return guess

@@ -110,6 +110,7 @@ def summary(result: RunResult) -> dict:
         "total_time_s": float(result.timings.get("total_s", float("nan"))),
         "intervals": int(len(sol.mesh) - 1),
         "untimed_weight": float(result.untimed_weight),
+        "mirror_check": sol.stats.get("mirror"),
         "vehicle_file": str(spec.path) if spec.path is not None else None,
         "vehicle_sha256": spec.sha256,
         "mintime_version": __version__,

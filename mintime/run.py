@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mintime.errors import InputError, SolveError
-from mintime.guess import speed_profile
+from mintime.guess import mirrored, speed_profile
 from ocp.model import Model
 from ocp.solution import Solution
 from ocp.solve import Solver
@@ -21,6 +21,7 @@ from tracks.events import Event
 from vehicle.context import G
 from vehicle.model import build_spatial
 from vehicle.parameters import VehicleSpec
+from vehicle.symmetry import mirror
 
 DEFAULT_INTERVALS = {"skidpad": 60, "acceleration": 30}  # < 0.1 % from N to 2N (tests)
 DEFAULT_SPACING = 1.0  # m per mesh interval on other tracks
@@ -32,6 +33,11 @@ RATE_WEIGHTS = {"delta_sw_rate": 1e-3, "throttle_rate": 1e-3, "f_brake_pedal_rat
 # Weight [s] of the mean pedal overlap (throttle x brake force / its maximum): a driver does not
 # press both; without it the optimum is not unique where braking with throttle costs no time.
 OVERLAP_WEIGHT = 1e-2
+
+# Relative difference of mirror-image timed laps (skid-pad right and left) above which the
+# solve is repeated from the faster lap's mirror image.  The default car: 0.09 % at the default
+# mesh, 0.7 % at 30 intervals (discretisation); a poor local optimum: several %.
+MIRROR_TOL = 1e-2
 
 # Friction coefficient of the first guess's point mass, scaled by the tyre file's friction
 # scalings (the shipped tyre peaks near 1.4 with the default car's loads).
@@ -202,6 +208,35 @@ def guess_from(sol: Solution):
     return guess
 
 
+def _mirror_check(event: Event, problem: Problem, solver: Solver, sol: Solution) -> Solution:
+    """For an event with mirror-image timed segments (the skid-pad's right and left laps): if
+    their times differ by more than :data:`MIRROR_TOL`, solve again from the faster one's
+    mirror image on the slower one's stretch and keep the better optimum.
+
+    The car is left-right symmetric, so the two laps can only differ through what comes after
+    them (the crossover, the exit): a larger difference means IPOPT stopped in a poorer local
+    optimum on one side (seen on low-grip cars).  ``stats['mirror']`` records what was done.
+    """
+    a, b, run_up = event.mirror
+    seg = {s.name: s for s in event.timed}
+    laps = lap_times(event, sol)
+    gap = (laps[b] - laps[a]) / min(laps[a], laps[b])
+    sol.stats["mirror"] = {"asymmetry": gap, "resolved": False}
+    if abs(gap) <= MIRROR_TOL:
+        return sol
+    src, dst = (seg[a], seg[b]) if gap > 0 else (seg[b], seg[a])
+    problem.guess = mirrored(sol, src, dst, run_up, mirror)
+    again = solver.solve()
+    iterations = sol.stats["iterations"] + again.stats["iterations"]
+    best = again if again.stats["success"] and \
+        again.stats["objective"] < sol.stats["objective"] else sol
+    best.stats["mirror"] = {"asymmetry": gap, "resolved": True, "improved": best is again,
+                            "iterations_first": sol.stats["iterations"]}
+    best.stats["solve_time_s"] = sol.stats["solve_time_s"] + again.stats["solve_time_s"]
+    best.stats["iterations"] = iterations
+    return best
+
+
 def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=None,
         ipopt: dict | None = None, start: Solution | None = None,
         untimed_weight: float = 1.0) -> RunResult:
@@ -221,6 +256,8 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
         ipopt = {"mu_init": 1e-4, **(ipopt or {})}
     solver = Solver(Transcription(problem), ipopt, progress)
     sol = solver.solve()
+    if sol.stats["success"] and event.mirror is not None:
+        sol = _mirror_check(event, problem, solver, sol)
     if not sol.stats["success"]:
         raise SolveError(
             f"IPOPT did not converge on {event.name!r}: {sol.stats['status']} after "

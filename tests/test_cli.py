@@ -320,7 +320,7 @@ def test_compare_writes_both_cases(tmp_path, capsys):
     import json
 
     out = tmp_path / "cmp"
-    assert main(["compare", "skidpad", "--intervals", "20", "--quiet", "--out", str(out)]) == 0
+    assert main(["compare", "skidpad", "--intervals", "30", "--quiet", "--out", str(out)]) == 0
     table = capsys.readouterr().out
     assert "rigid" in table and "compliant" in table and "seed thesis" in table
     info = json.loads((out / "comparison.json").read_text())
@@ -357,7 +357,7 @@ def test_solve_compliant_flag(tmp_path, capsys):
     """`mintime solve --compliant` solves the compliant model: its channels include the link
     deflection algebraics."""
     out = tmp_path / "c"
-    assert main(["solve", "skidpad", "--compliant", "--intervals", "20", "--quiet",
+    assert main(["solve", "skidpad", "--compliant", "--intervals", "30", "--quiet",
                  "--out", str(out)]) == 0
     header = (out / "channels.csv").read_text().splitlines()[0]
     assert "theta_z_fl [rad]" in header and "e_fl_tie_rod [m]" in header

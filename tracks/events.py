@@ -92,6 +92,10 @@ class Event:
         One line for the user, citing the rule.
     v_start : float or None
         [m/s] initial speed of a ``'flying'`` start (None otherwise).
+    mirror : tuple or None
+        ``(segment_a, segment_b, run_up)``: two timed segments that are mirror images of each
+        other (y -> -y), each preceded by a run-up of ``run_up`` [m] that is also mirrored (the
+        skid-pad's right and left laps, each after an untimed lap on the same circle).
     """
 
     name: str
@@ -102,6 +106,7 @@ class Event:
     breakpoints: tuple[float, ...]
     description: str
     v_start: float | None = None
+    mirror: tuple[str, str, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "timed", tuple(self.timed))
@@ -117,6 +122,21 @@ class Event:
         if (self.start == "flying") != (self.v_start is not None):
             raise InputError(f"{where}: give v_start (m/s) exactly when start is 'flying' "
                              f"(start {self.start!r}, v_start {self.v_start})")
+        if self.mirror is not None:
+            self._check_mirror(where)
+
+    def _check_mirror(self, where: str) -> None:
+        """Mirror segments must be timed, of equal length, with their run-ups on the line."""
+        a, b, run_up = self.mirror
+        seg = {s.name: s for s in self.timed}
+        if a not in seg or b not in seg or a == b:
+            raise InputError(f"{where}: mirror names {a!r} and {b!r} must be two different timed "
+                             f"segments ({', '.join(seg)})")
+        la, lb = (seg[k].s_end - seg[k].s_start for k in (a, b))
+        if abs(la - lb) > 1e-9 * max(la, lb) or not 0.0 <= run_up <= min(seg[a].s_start,
+                                                                           seg[b].s_start):
+            raise InputError(f"{where}: mirror segments need equal lengths ({la:g}, {lb:g} m) "
+                             f"and a run-up of 0 m up to their start ({run_up:g} m given)")
 
     def _check_ranges(self, where: str) -> None:
         """Timed segments and breakpoints must lie on the line."""
@@ -188,7 +208,8 @@ def skidpad(entry_length: float = 15.0, exit_length: float = 15.0) -> Event:
     return Event("skidpad", line, timed, "mean", "standing",
                  tuple(le + k * lap for k in range(5)),
                  f"FSAE D.10 skid-pad: R = {SKIDPAD_RADIUS} m centre line, 2 right + 2 left laps, "
-                 "score = mean of the second right and second left lap")
+                 "score = mean of the second right and second left lap",
+                 mirror=("right lap", "left lap", lap))
 
 
 # ------------------------------------------------------------------------------- acceleration
