@@ -6,8 +6,9 @@ Usage::
 
 Reports, for the default car: the acceleration and skid-pad solves at the default mesh (NLP build
 time, IPOPT wall time, iterations), how the skid-pad solve grows with the number of intervals, the
-compliant skid-pad against the rigid one, and the wall time of ``mintime solve skidpad`` end to
-end (plots included, a fresh process each time).
+compliant skid-pad against the rigid one, the skid-pad with the score objective and for a wet
+car, and the wall time of ``mintime solve skidpad`` end to end (plots included, a fresh process
+each time).
 """
 
 from __future__ import annotations
@@ -41,6 +42,24 @@ def solve_figures(event_name: str, intervals: int, repeats: int) -> dict:
             "ipopt_s": statistics.median(x[1] for x in rows),
             "iterations": statistics.median(x[2] for x in rows),
             "elapsed_time_s": rows[0][3], "runs": len(rows)}
+
+
+def variant_figures(repeats: int) -> dict:
+    """Skid-pad variants beyond the default: the score objective (``untimed_weight`` 0.02) and
+    a wet car (friction scalings 0.6): median IPOPT time and iterations, and whether the
+    lap-symmetry check solved again."""
+    spec, event = load(), get_event("skidpad")
+    cases = {"score_objective": ({}, 0.02),
+             "wet_lambda_0.6": ({"lambda_mu_x": 0.6, "lambda_mu_y": 0.6}, 1.0)}
+    out = {}
+    for name, (values, weight) in cases.items():
+        rows = [run(event, spec.with_values(**values), untimed_weight=weight)
+                for _ in range(repeats)]
+        out[name] = {"ipopt_s": statistics.median(r.solution.stats["solve_time_s"] for r in rows),
+                     "iterations": statistics.median(r.solution.stats["iterations"] for r in rows),
+                     "elapsed_time_s": rows[0].elapsed_time,
+                     "mirror": rows[0].solution.stats.get("mirror")}
+    return out
 
 
 def compliance_figures(repeats: int) -> dict:
@@ -90,6 +109,8 @@ def main() -> None:
         print(json.dumps(report["scaling"][-1]), flush=True)
     report["compliance"] = compliance_figures(args.repeats)
     print(json.dumps(report["compliance"]), flush=True)
+    report["variants"] = variant_figures(args.repeats)
+    print(json.dumps(report["variants"]), flush=True)
     report["end_to_end_skidpad_s"] = end_to_end(args.repeats)
     print(json.dumps({"end_to_end_skidpad_s": report["end_to_end_skidpad_s"]}))
     if args.out:
