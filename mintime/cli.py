@@ -1,8 +1,9 @@
 """The ``mintime`` command line.
 
-``mintime solve EVENT [--vehicle FILE] [--intervals N] [--out DIR] [--quiet]`` solves one event
-(``skidpad``, ``acceleration`` or a track file) for one car, prints a summary table and writes the
-results (see :mod:`mintime.report`).  Every error the user can fix is one line
+``mintime solve EVENT [--vehicle FILE] [--intervals N] [--out DIR] [--quiet] [--compliant]
+[--untimed-weight W]`` solves one event (``skidpad``, ``acceleration`` or a track file) for one
+car, prints a summary table and writes the results (see :mod:`mintime.report`); ``compare``
+solves rigid and compliant, ``simulate`` integrates the model with given driver inputs.  Every error the user can fix is one line
 ``mintime: error: <message>`` on stderr and an exit code (2 bad input, 3 no convergence), never a
 traceback.
 """
