@@ -3,9 +3,9 @@
 ``mintime solve EVENT [--vehicle FILE] [--intervals N] [--out DIR] [--quiet] [--compliant]
 [--untimed-weight W]`` solves one event (``skidpad``, ``acceleration`` or a track file) for one
 car, prints a summary table and writes the results (see :mod:`mintime.report`); ``compare``
-solves rigid and compliant, ``simulate`` integrates the model with given driver inputs.  Every error the user can fix is one line
-``mintime: error: <message>`` on stderr and an exit code (2 bad input, 3 no convergence), never a
-traceback.
+solves rigid and compliant, ``simulate`` integrates the model with given driver inputs.  Every
+error the user can fix is one line ``mintime: error: <message>`` on stderr and an exit code (2
+bad input, 3 no convergence), never a traceback.
 """
 
 from __future__ import annotations
@@ -168,6 +168,12 @@ def cmd_solve(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     return 0
 
 
+def _change_cell(change: dict) -> str:
+    """The 'change' column: in %, or in g where :func:`mintime.report.change` gives no %."""
+    pct = change["change_pct"]
+    return f"{pct:>+9.2f}%" if pct is not None else f"{change['change']:>+8.3f} g"
+
+
 def format_comparison(info: dict) -> str:
     """The rigid-vs-compliant table (as the seed thesis' Table 2)."""
     r, c, d = info["rigid"], info["compliant"], info["difference"]
@@ -181,9 +187,7 @@ def format_comparison(info: dict) -> str:
               for lap in r["lap_times_s"]]
     lines = [f"mintime compare {info['event']}", head]
     for label, a, b, change in cells:
-        pct = change["change_pct"]
-        shown = f"{pct:>+9.2f}%" if pct is not None else f"{change['change']:>+8.3f} g"
-        lines.append(f"  {label:<34}{a:>10.3f}{b:>11.3f}{shown}")
+        lines.append(f"  {label:<34}{a:>10.3f}{b:>11.3f}{_change_cell(change)}")
     th = info.get("thesis_table_2")
     if th:
         lines.append(f"  seed thesis (FST 05e): time {th['time_change_pct']:+.2f} %, max radial "
@@ -234,12 +238,10 @@ def format_simulation(name: str, results: dict) -> str:
     def cell(v):
         return f"{v:.3f}" if v is not None else "-"
 
-    def row(label, a, b, small=0.0):
-        change = "" if a is None or b is None else f"{b - a:>+8.3f} g" if abs(a) < small \
-            else f"{100 * (b - a) / a:+9.2f}%"
-        lines.append(f"  {label:<34}{cell(a):>10}{cell(b):>11}{change}")
-    row("max radial acceleration [g]", r.max_lateral_accel_g, c.max_lateral_accel_g,
-        report.MIN_ACCEL_FOR_PCT_G)
+    def row(label, a, b, accel=False):
+        shown = "" if a is None or b is None else _change_cell(report.change(a, b, accel))
+        lines.append(f"  {label:<34}{cell(a):>10}{cell(b):>11}{shown}")
+    row("max radial acceleration [g]", r.max_lateral_accel_g, c.max_lateral_accel_g, True)
     if r.entry_time is not None or c.entry_time is not None:
         row("start to the timing line [s]", r.entry_time, c.entry_time)
     n = max(len(r.lap_times), len(c.lap_times))

@@ -21,8 +21,7 @@ THESIS = {"time_change_pct": 0.28, "radial_accel_change_pct": -0.33}   # seed th
 
 def timed_mask(result: RunResult) -> np.ndarray:
     """Collocation points inside the event's timed segments."""
-    s = result.solution.s
-    return np.any([(s >= seg.s_start) & (s <= seg.s_end) for seg in result.event.timed], axis=0)
+    return result.event.timed_mask(result.solution.s)
 
 
 def figures(result: RunResult) -> dict:
@@ -38,10 +37,8 @@ def figures(result: RunResult) -> dict:
 
 
 def _change(a: float, b: float, key: str) -> dict:
-    """Compliant-minus-rigid change; ``change_pct`` None for an acceleration too small to be
-    a figure of the event (:data:`mintime.report.MIN_ACCEL_FOR_PCT_G`)."""
-    small = key.endswith("_g") and abs(a) < report.MIN_ACCEL_FOR_PCT_G
-    return {"change": b - a, "change_pct": None if small else 100 * (b - a) / a}
+    """Compliant-minus-rigid change (see :func:`mintime.report.change`)."""
+    return report.change(a, b, accel=key.endswith("_g"))
 
 
 def solve_both(event, spec, intervals=None, progress=None,

@@ -31,6 +31,13 @@ from vehicle.context import G  # the a_x_g, a_y_g channels use the same g
 # run): tables give its change in g, not in % of almost nothing.
 MIN_ACCEL_FOR_PCT_G = 0.05
 
+
+def change(a: float, b: float, accel: bool = False) -> dict:
+    """Change from ``a`` to ``b``: ``change`` (b - a) and ``change_pct`` (100 (b - a) / a), the
+    latter None for an acceleration [g] (``accel``) below :data:`MIN_ACCEL_FOR_PCT_G`."""
+    small = accel and abs(a) < MIN_ACCEL_FOR_PCT_G
+    return {"change": b - a, "change_pct": None if small else 100 * (b - a) / a}
+
 WHEELS = ("fl", "fr", "rl", "rr")
 RESULT_FILES = ("summary.json", "channels.csv", "track.png", "channels.png", "gg.png")
 UNITS_NOTE = ("SI units unless the key or column says otherwise: *_s in s, *_g in multiples of "

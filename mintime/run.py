@@ -153,10 +153,7 @@ def _drive(spec: VehicleSpec, mu: float):
 def timed_weight(event: Event, untimed_weight: float):
     """Objective weight per interval: 1 inside the event's timed segments, ``untimed_weight``
     elsewhere (interval midpoints; the segments' ends are mesh nodes, see :func:`make_mesh`)."""
-    def weight(s: np.ndarray) -> np.ndarray:
-        inside = np.any([(s > seg.s_start) & (s < seg.s_end) for seg in event.timed], axis=0)
-        return np.where(inside, 1.0, untimed_weight)
-    return weight
+    return lambda s: np.where(event.timed_mask(s), 1.0, untimed_weight)
 
 
 def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int,

@@ -61,9 +61,10 @@ class _Sol:
 
 def test_mirrored_guess():
     """Inside the target stretch [b0 - run-up, b1] the guess is the source stretch reflected
-    (lateral offset negated, left and right wheels swapped, exact: same interpolation), outside
-    it the solution itself; the time stays continuous at both ends and runs inside as the
-    source's (1e-12)."""
+    (lateral offset negated, left and right wheels swapped), outside it the solution itself; the
+    time stays continuous at both ends and runs inside as the source's.  Tolerances: 1e-12 for
+    channels linear in s (interpolation is exact), 1e-4 for the sines (linear interpolation on
+    the 0.1 m grid, error ~3e-5)."""
     s = np.linspace(0.0, 100.0, 1001)
     sol = _Sol(s, {"n": np.sin(s / 7), "omega_fl": 10 + s / 50, "omega_fr": 12 - s / 40,
                    "v_x": 10 + np.cos(s / 5), "t": s / 10 + 0.01 * np.sin(s / 3)})

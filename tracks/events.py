@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
+
 from mintime.errors import InputError
 from tracks.loaders import CSV_EXTENSIONS, YAML_EXTENSIONS, load_track
 from tracks.reference import ReferenceLine, Segment
@@ -124,6 +126,11 @@ class Event:
                              f"(start {self.start!r}, v_start {self.v_start})")
         if self.mirror is not None:
             self._check_mirror(where)
+
+    def timed_mask(self, s) -> np.ndarray:
+        """Whether each distance ``s`` [m] lies in a timed segment (ends included)."""
+        s = np.asarray(s, float)
+        return np.any([(s >= seg.s_start) & (s <= seg.s_end) for seg in self.timed], axis=0)
 
     def _check_mirror(self, where: str) -> None:
         """Mirror segments must be timed, of equal length, with their run-ups on the line."""
