@@ -11,6 +11,7 @@ bad input, 3 no convergence), never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 
@@ -27,6 +28,11 @@ from vehicle import model as vehicle_model
 from vehicle.context import G
 
 INTERVALS_MIN, INTERVALS_MAX = 10, 5000
+
+# Commands that live in their own module: name -> module exposing ``add_command(sub)`` (adds its
+# subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
+COMMANDS: dict[str, str] = {
+}
 LABEL_WIDTH = 38  # column where the values start
 
 
@@ -111,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "(readable by mintime correlate)")
     _add_correlate(sub)
     _add_synth(sub)
+    for module in COMMANDS.values():
+        importlib.import_module(module).add_command(sub)
     return parser
 
 
@@ -488,6 +496,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(args, int):
         return args
     try:
+        if args.command in COMMANDS:
+            return importlib.import_module(COMMANDS[args.command]).run(args, sys.stdout,
+                                                                      sys.stderr)
         if args.command == "simulate":
             return cmd_simulate(args, sys.stdout)
         if args.command == "correlate":
