@@ -6,6 +6,15 @@ those declarations and returns a :class:`VehicleSpec`.  Anything wrong -- a miss
 nobody declared, a wrong type, a value outside its physical range, a tyre file that does not exist --
 raises one :class:`mintime.errors.InputError` that names the file, the key, the value and what is
 allowed.  Units in the file are SI (angles in rad); see ``doc/develop.md``.
+
+Plausibility (issue 11): on top of a key's declared ``lo``/``hi``, every number has a hard and
+a soft range (``vehicle/ranges.py``, with their sources): outside the hard range the file is
+refused, outside the soft range it loads with a warning in ``VehicleSpec.warnings``.  Keys with a
+default that the file leaves out are listed in ``VehicleSpec.defaulted``; cross-key checks
+(:func:`check_consistency`: CG inside the wheelbase, width >= track, shaft bore < diameter,
+unsprung < total mass) run before the effects' own checks.  Unreadable files (permissions, a
+directory, binary, not UTF-8, over 1 MB, nested past the parser's recursion) are InputErrors
+too (``vehicle/files.py``).
 """
 
 from __future__ import annotations
@@ -13,12 +22,13 @@ from __future__ import annotations
 import difflib
 import hashlib
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
 from mintime.errors import InputError
+from vehicle.files import parse_toml, read_text
+from vehicle.ranges import range_of
 
 DEFAULT_VEHICLE = Path(__file__).with_name("data") / "default_car.toml"
 REQUIRED = object()
@@ -95,6 +105,8 @@ class VehicleSpec:
     tyre_overrides: dict[str, float] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)       # as given, before derived values
     checks: tuple = ()                                      # check(values, where) to re-run
+    warnings: list[str] = field(default_factory=list)       # soft-range warnings, as printed
+    defaulted: tuple[str, ...] = ()                         # dotted keys left to their default
 
     def __getitem__(self, name: str) -> Any:
         return self.values[name]
@@ -104,15 +116,21 @@ class VehicleSpec:
         (link stiffnesses from materials, roll centres from hardpoints, ...) are derived again
         unless given."""
         raw = dict(self.raw or self.values)
+        warnings = list(self.warnings)
         for k, v in changes.items():
             if k not in self.params:
                 raise InputError(f"vehicle has no parameter {k!r}{_suggest(k, self.params)}")
             raw[k] = _check_value(self.params[k], v, "override")
+            warnings = [w for w in warnings if not w.startswith(f"{self.params[k].key} = ")]
+            warnings += _soft_warnings(self.params[k], raw[k])
         values = dict(raw)
+        check_consistency(values, "override")
         for check in self.checks:
             check(values, "override")
+        defaulted = tuple(d for d in self.defaulted
+                          if not any(self.params[k].key == d for k in changes))
         return VehicleSpec(values, self.path, self.sha256, self.params, dict(self.tyre_overrides),
-                           raw, self.checks)
+                           raw, self.checks, warnings, defaulted)
 
 
 def _suggest(name: str, names: Iterable[str]) -> str:
@@ -120,41 +138,122 @@ def _suggest(name: str, names: Iterable[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
+def _number(value: Any) -> float | None:
+    """``value`` as a finite float, None if it is no number, not finite or too large for one
+    (a TOML integer of 400 digits overflows ``float``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        value = float(value)
+    except OverflowError:
+        return None
+    return value if math.isfinite(value) else None
+
+
+def _short(value: Any) -> str:
+    """``repr(value)`` cut to 60 characters (a 400-digit integer stays readable)."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _check_value(p: Param, value: Any, where: str) -> Any:
-    """Return ``value`` converted to ``p.kind`` or raise InputError saying what is allowed."""
-    bad = f"{where}: {p.key} = {value!r} is not allowed ({p.doc}); it must be {p.allowed()}"
+    """Return ``value`` converted to ``p.kind`` or raise InputError saying what is allowed.
+
+    Numbers must also lie inside their hard plausibility range (``vehicle/ranges.py``).
+    """
+    bad = f"{where}: {p.key} = {_short(value)} is not allowed ({p.doc}); it must be {p.allowed()}"
     if p.kind is bool:
         if not isinstance(value, bool):
             raise InputError(bad)
         return value
     if p.kind is list:
-        if not (isinstance(value, list) and len(value) == 3 and all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                for v in value)):
+        if not (isinstance(value, list) and len(value) == 3):
             raise InputError(bad)
-        return [float(v) for v in value]
+        point = [_number(v) for v in value]
+        if any(v is None for v in point):
+            raise InputError(bad)
+        _check_hard(p, point, where)
+        return point
     if p.kind is str:
         if not isinstance(value, str) or (p.choices and value not in p.choices):
             raise InputError(bad)
         return value
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    number = _number(value)
+    if number is None:
         raise InputError(bad)
-    value = float(value)
-    if p.lo is not None and (value < p.lo or (p.lo_open and value == p.lo)):
+    if p.lo is not None and (number < p.lo or (p.lo_open and number == p.lo)):
         raise InputError(bad)
-    if p.hi is not None and (value > p.hi or (p.hi_open and value == p.hi)):
+    if p.hi is not None and (number > p.hi or (p.hi_open and number == p.hi)):
         raise InputError(bad)
-    return value
+    _check_hard(p, [number], where)
+    return number
+
+
+def _check_hard(p: Param, numbers: list[float], where: str) -> None:
+    """InputError if a number of ``p`` is outside its hard range (vehicle/ranges.py)."""
+    rng = range_of(p.name, p.kind)
+    if rng is None:
+        return
+    lo, hi = rng.hard
+    for v in numbers:
+        if not lo <= v <= hi:
+            shown = _short(numbers if p.kind is list else numbers[0])
+            raise InputError(f"{where}: {p.key} = {shown} {p.unit} is outside the range "
+                             f"{lo:g} .. {hi:g} {p.unit} any Formula Student car has "
+                             f"({rng.source}); give {p.doc} in SI units")
+
+
+def _soft_warnings(p: Param, value: Any) -> list[str]:
+    """The warning for a value outside its soft range (none inside or without a range)."""
+    rng = range_of(p.name, p.kind)
+    if rng is None or value is None or p.kind not in (float, list):
+        return []
+    numbers = value if p.kind is list else [value]
+    lo, hi = rng.soft
+    if all(lo <= v <= hi for v in numbers):
+        return []
+    return [f"{p.key} = {_short(value)} {p.unit} is outside the usual range {lo:g} .. {hi:g} "
+            f"{p.unit} of Formula Student cars ({rng.source}); check it"]
+
+
+def check_consistency(values: dict[str, Any], where: str) -> None:
+    """Cross-key checks on the typed-in values (before the effects derive anything).
+
+    * the overall width holds the wider track (a car narrower than its track has wheels
+      outside its body: the track-limit constraint would be wrong), [phys];
+    * the steering shaft's bore is smaller than its diameter (a tube, polar moment
+      pi (D^4 - d^4) / 32 > 0), [phys];
+    * the unsprung masses are less than the car's mass (a sprung mass is left), [phys];
+    * the CG lies between the axles, 0 < cg_to_front_axle < wheelbase, [phys].
+    """
+    def get(name: str) -> Any:
+        return values.get(name)
+
+    width, tracks = get("width"), [get("track_front"), get("track_rear")]
+    if width is not None and None not in tracks and width < max(tracks):
+        raise InputError(f"{where}: chassis.width = {width:g} m is less than the track "
+                         f"({max(tracks):g} m); the overall width includes the tyres, so it must "
+                         f"be at least chassis.track_front and chassis.track_rear")
+    d_out, d_in = get("shaft_outer_diameter"), get("shaft_inner_diameter")
+    if d_out is not None and d_in is not None and not d_in < d_out:
+        raise InputError(f"{where}: compliance.shaft_inner_diameter = {d_in:g} m is not less "
+                         f"than compliance.shaft_outer_diameter = {d_out:g} m; a hollow shaft's "
+                         f"bore must be smaller than its diameter (0 for a solid one)")
+    mass, mu = get("mass"), [get("unsprung_mass_front"), get("unsprung_mass_rear")]
+    if mass is not None and None not in mu and sum(mu) >= mass:
+        raise InputError(f"{where}: unsprung masses ({sum(mu):g} kg) must be less than "
+                         f"chassis.mass ({mass:g} kg)")
+    a, wheelbase = get("cg_to_front_axle"), get("wheelbase")
+    if a is not None and wheelbase is not None and not 0.0 < a < wheelbase:
+        raise InputError(f"{where}: chassis.cg_to_front_axle = {a:g} m puts the CG outside the "
+                         f"wheelbase ({wheelbase:g} m); it must be between 0 and "
+                         f"chassis.wheelbase")
 
 
 def _read_toml(path: Path) -> dict:
-    if not path.is_file():
-        raise InputError(f"vehicle file '{path}' does not exist; give the path of a vehicle "
-                         f"TOML file (the default car is {DEFAULT_VEHICLE})")
-    try:
-        return tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"vehicle file '{path}' is not valid TOML: {exc}") from None
+    where = f"vehicle file '{path}'"
+    text = read_text(path, where, f"a vehicle TOML file (the default car is {DEFAULT_VEHICLE})")
+    return parse_toml(text, where)
 
 
 def _flatten(data: dict) -> dict:
@@ -201,6 +300,20 @@ def _collect(data: dict, params: dict[str, Param], where: str) -> dict[str, Any]
     return values
 
 
+def defaulted_keys(data: dict, params: dict[str, Param]) -> tuple[str, ...]:
+    """Dotted keys the file leaves out whose declared default is a value (not derived: a
+    default of None means 'computed from other inputs', e.g. the tyre radius from the .tir)."""
+    data = _flatten(data)
+    return tuple(p.key for p in params.values()
+                 if p.default is not REQUIRED and p.default is not None
+                 and p.table_key not in data.get(p.section, {}))
+
+
+def soft_warnings(values: dict[str, Any], params: dict[str, Param]) -> list[str]:
+    """Warnings for every value outside its soft range (vehicle/ranges.py)."""
+    return [w for p in params.values() for w in _soft_warnings(p, values.get(p.name))]
+
+
 def load_vehicle(path: str | Path | None = None, params: dict[str, Param] | None = None,
                  checks: Iterable = ()) -> VehicleSpec:
     """Read and validate a vehicle TOML file.
@@ -227,16 +340,30 @@ def load_vehicle(path: str | Path | None = None, params: dict[str, Param] | None
     data = _read_toml(path)
     where = f"vehicle file '{path}'"
     values = _collect(data, params, where)
-    overrides = data.get("tyres", {}).get("overrides", {})
-    if not isinstance(overrides, dict) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in overrides.values()):
-        raise InputError(f"{where}: [tyres.overrides] must map .tir coefficient names to numbers")
+    tyre_overrides = _tyre_overrides(data, where)
     if "tyre_file" in values:
         tir = Path(values["tyre_file"])
         values["tyre_file"] = str(tir if tir.is_absolute() else (path.parent / tir))
     raw = dict(values)
+    check_consistency(values, where)
     for check in checks:
         check(values, where)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    tyre_overrides = {k.upper(): float(v) for k, v in overrides.items()}
-    return VehicleSpec(values, path, digest, params, tyre_overrides, raw, tuple(checks))
+    return VehicleSpec(values, path, digest, params, tyre_overrides, raw, tuple(checks),
+                       soft_warnings(values, params), defaulted_keys(data, params))
+
+
+def _tyre_overrides(data: dict, where: str) -> dict[str, float]:
+    """``[tyres.overrides]`` as upper-case coefficient -> finite float."""
+    tyres = data.get("tyres", {})
+    overrides = tyres.get("overrides", {}) if isinstance(tyres, dict) else {}
+    if not isinstance(overrides, dict):
+        raise InputError(f"{where}: [tyres.overrides] must map .tir coefficient names to numbers")
+    out = {}
+    for key, value in overrides.items():
+        number = _number(value)
+        if number is None:
+            raise InputError(f"{where}: tyres.overrides.{key} = {_short(value)} is not a finite "
+                             f"number; [tyres.overrides] maps .tir coefficient names to numbers")
+        out[key.upper()] = number
+    return out
