@@ -57,6 +57,7 @@ first order, bounded at large slip).
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,6 +90,39 @@ VERSIONS = {6: "MF5.2", 21: "MF5.2", 52: "MF5.2", 61: "MF6.1", 62: "MF6.1"}
 SI_UNITS = {"LENGTH": ("METER", "METRE", "M"), "FORCE": ("NEWTON", "N"),
             "ANGLE": ("RADIAN", "RADIANS", "RAD"), "MASS": ("KG", "KILOGRAM"),
             "TIME": ("SECOND", "SEC", "S")}
+# Hard ranges of the coefficients the model uses (issue 11): (lo, hi, source); lo/hi exclusive
+# where a zero would divide or make the tyre force-free.  Pacejka = Tyre and Vehicle Dynamics, 3rd
+# ed. 2012, ch. 4 (the MF6.1 / MF5.2 equations and the typical values of its Tables 4.2-4.4).
+_PAC = "Pacejka 2012 ch. 4"
+COEFFICIENT_RANGES: dict[str, tuple[float, float, str]] = {
+    "FNOMIN": (50.0, 20000.0, f"nominal load, a divisor of dfz (4.E2a); FS 0.6-1.1 kN, {_PAC}"),
+    "UNLOADED_RADIUS": (0.1, 1.0, "free radius; 10-13 in FS tyres 0.20-0.26 m"),
+    "WIDTH": (0.05, 1.0, "section width; FS 0.15-0.25 m"),
+    "VERTICAL_STIFFNESS": (1e4, 1e7, "a divisor of the loaded radius; FS ~1e5 N/m"),
+    "NOMPRES": (1e4, 1e6, "nominal pressure, a divisor of dpi (4.E2b); FS 0.6-1 bar"),
+    "INFLATION_PRESSURE": (1e4, 1e6, "pressure; FS 0.6-1 bar"),
+    "LFZO": (0.1, 10.0, f"scales FNOMIN, a divisor (4.E1), {_PAC} §4.3.2"),
+    "LMUX": (1e-3, 10.0, f"peak friction scaling, > 0 or the tyre has no grip, {_PAC} §4.3.2"),
+    "LMUY": (1e-3, 10.0, f"peak friction scaling, > 0 or the tyre has no grip, {_PAC} §4.3.2"),
+    "PCX1": (0.1, 5.0, f"shape factor C_x (4.E11), ~1.65, {_PAC}"),
+    "PCY1": (0.1, 5.0, f"shape factor C_y (4.E21), ~1.3, {_PAC}"),
+    "PDX1": (0.1, 5.0, f"peak friction mu_x at FNOMIN (4.E13), FS ~1.6, {_PAC}"),
+    "PDY1": (0.1, 5.0, f"peak friction mu_y at FNOMIN (4.E23), FS ~1.6, {_PAC}"),
+    "PKX1": (0.1, 500.0, f"slip stiffness K_xk / Fz (4.E15), ~15-40, {_PAC}"),
+    "KPUMAX": (1e-3, 2.0, "upper bound of the fitted slip ratio, > 0"),
+    "KPUMIN": (-2.0, -1e-3, "lower bound of the fitted slip ratio, < 0"),
+    "ALPMAX": (1e-3, 1.57, "upper bound of the fitted slip angle [rad], > 0"),
+    "ALPMIN": (-1.57, -1e-3, "lower bound of the fitted slip angle [rad], < 0"),
+}
+# |value| range of coefficients that may be of either sign but must not be 0 (divisors)
+NONZERO_RANGES: dict[str, tuple[float, float, str]] = {
+    "PKY1": (0.1, 500.0, f"cornering stiffness K_ya / Fz (4.E25), ISO files ~ -15..-40, {_PAC}"),
+    "PKY2": (0.01, 100.0, f"load of the K_ya peak / FNOMIN, a divisor in (4.E25), {_PAC}"),
+    "PKY4": (0.1, 10.0, f"curvature of K_ya(Fz) (4.E25), 2 when absent, {_PAC}"),
+}
+COEFFICIENT_MAX = 1e4   # |P*, Q*, R*, S*| of any fit (Pacejka's tables: |c| < 100)
+SCALING_MAX = 100.0     # scaling factors L*: multiplicative, 1 = as fitted
+_COEFFICIENT = re.compile(r"^[PQRS][A-Z]{1,3}[0-9]+$")
 _MISSING = object()
 _SECTION = re.compile(r"^\[\s*([A-Za-z0-9_]+)\s*\]")
 _KEY = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*)$")
@@ -109,6 +143,13 @@ class TirData:
 
     path: Path
     sections: dict[str, dict[str, Union[float, str]]] = field(default_factory=dict)
+    lines: dict[str, int] = field(default_factory=dict)   # upper-case key -> line of the file
+
+    def where(self, key: str) -> str:
+        """``"tyre file 'x.tir' line 12: KEY"`` (or ``[tyres.overrides]`` for an override)."""
+        line = self.lines.get(key.upper())
+        at = f" line {line}" if line else " ([tyres.overrides] of the vehicle file)"
+        return f"tyre file '{self.path}'{at}: {key.upper()}"
 
     def get(self, key: str, default: Any = _MISSING) -> Any:
         """Value of ``key`` from whichever section holds it (case-insensitive).
@@ -159,41 +200,73 @@ def read_tir(path: Union[str, Path], overrides: dict[str, Any] | None = None) ->
         means all scaling factors are 1), unsupported FITTYP, non-SI units, a non-numeric value
         in a coefficient section, or a missing required coefficient.
     """
+    from vehicle.files import read_text
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"tyre file '{path}' does not exist; give the path of a .tir "
-                         "property file")
-    text = path.read_text(encoding="utf-8", errors="replace")
-    tir = TirData(path=path, sections=_parse(text, path))
+    text = read_text(path, f"tyre file '{path}'", "a Magic Formula .tir property file")
+    lines: dict[str, int] = {}
+    tir = TirData(path=path, sections=_parse(text, path, lines), lines=lines)
     _apply_overrides(tir, overrides or {})
     _check(tir)
     return tir
 
 
-def _parse(text: str, path: Path) -> dict[str, dict[str, Union[float, str]]]:
-    """Split the file text into sections of ``KEY -> value``."""
+def _parse(text: str, path: Path, lines: dict[str, int] | None = None
+           ) -> dict[str, dict[str, Union[float, str]]]:
+    """Split the file text into sections of ``KEY -> value``; ``lines`` gets each key's line.
+
+    A key given twice in one section, or in two coefficient sections, is an InputError (the
+    last one used to win silently).
+    """
     sections: dict[str, dict[str, Union[float, str]]] = {}
     current: dict[str, Union[float, str]] = sections.setdefault("", {})
+    lines = {} if lines is None else lines
+    home: dict[str, tuple[str, int]] = {}
+    name = ""
     for number, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
         if not line or line[0] in "!${%#":
             continue
         match = _SECTION.match(line)
         if match:
-            current = sections.setdefault(match.group(1).upper(), {})
+            name = match.group(1).upper()
+            current = sections.setdefault(name, {})
             continue
         match = _KEY.match(line)
         if match:
-            current[match.group(1).upper()] = _value(match.group(2), path, number)
+            key = match.group(1).upper()
+            _duplicate(path, key, name, number, home)
+            current[key] = _value(match.group(2), path, number, key)
+            if name in _COEFF_SECTIONS or key not in lines:
+                lines[key] = number
         elif not _is_table_row(line):
             raise InputError(f"tyre file '{path}' line {number}: cannot read {raw.strip()!r}; "
                              "expected [SECTION], KEY = value or a comment")
     return sections
 
 
-def _value(text: str, path: Path, number: int) -> Union[float, str]:
+_COEFF_SECTIONS = NUMERIC_SECTIONS + ("LONG_SLIP_RANGE", "SLIP_ANGLE_RANGE", "VERTICAL_FORCE_RANGE",
+                                     "INCLINATION_ANGLE_RANGE", "MODEL")
+
+
+def _duplicate(path: Path, key: str, section: str, number: int,
+               home: dict[str, tuple[str, int]]) -> None:
+    """InputError if ``key`` was seen in ``section`` or (both coefficient sections) elsewhere."""
+    seen = home.get(key)
+    if seen is not None:
+        other, line = seen
+        if other == section or (other in _COEFF_SECTIONS and section in _COEFF_SECTIONS):
+            raise InputError(f"tyre file '{path}' line {number}: {key} is given again (first on "
+                             f"line {line}, [{other or 'no section'}]); keep one of them")
+    if seen is None or section in _COEFF_SECTIONS:
+        home[key] = (section, number)
+
+
+def _value(text: str, path: Path, number: int, key: str = "") -> Union[float, str]:
     """Value of ``KEY = value $ comment``: a quoted string, a number, or a bare word."""
     text = text.strip()
+    if not re.split(r"[$!]", text, maxsplit=1)[0].strip():
+        raise InputError(f"tyre file '{path}' line {number}: {key} has no value (the line is "
+                         f"cut after '='); give KEY = value")
     if text[:1] in "'\"":
         end = text.find(text[0], 1)
         if end < 0:
@@ -221,6 +294,7 @@ def _apply_overrides(tir: TirData, overrides: dict[str, Any]) -> None:
         key = key.upper()
         value = value if isinstance(value, str) else float(value)
         home = next((s for s in tir.sections.values() if key in s), None)
+        tir.lines.pop(key, None)   # messages then name [tyres.overrides], not the file's line
         if home is None:
             home = tir.sections.setdefault("OVERRIDES", {})
         home[key] = value
@@ -247,6 +321,48 @@ def _check(tir: TirData) -> None:
         raise InputError(f"tyre file '{tir.path}': FITTYP = {fittyp:g} is not supported; use "
                          "6, 21 or 52 (MF5.2 / PAC2002) or 61, 62 (MF6.1)")
     _check_units(tir)
+    _check_coefficients(tir)
+
+
+def _check_coefficients(tir: TirData) -> None:
+    """Every number finite; the coefficients the model uses inside their physical ranges.
+
+    :data:`COEFFICIENT_RANGES` (closed; their sources), :data:`NONZERO_RANGES` (either sign,
+    magnitude in range: divisors), Magic Formula coefficients ``P*``, ``Q*``, ``R*``, ``S*``
+    within ±:data:`COEFFICIENT_MAX` and scaling factors ``L*`` in 0 .. :data:`SCALING_MAX`
+    (Pacejka 2012 §4.3.2: multiplicative, 1 as fitted).  KPUMIN < KPUMAX, ALPMIN < ALPMAX.
+    """
+    for name, values in tir.sections.items():
+        if name not in _COEFF_SECTIONS and name != "OVERRIDES":
+            continue
+        for key, value in values.items():
+            if isinstance(value, float):
+                _check_coefficient(tir, key, value)
+
+
+def _check_coefficient(tir: TirData, key: str, value: float) -> None:
+    where = f"{tir.where(key)} = {value!r}"
+    if not math.isfinite(value):
+        raise InputError(f"{where} is not a finite number; give the fitted value")
+    if key in COEFFICIENT_RANGES:
+        lo, hi, why = COEFFICIENT_RANGES[key]
+        if not lo <= value <= hi:
+            raise InputError(f"{where} is outside {lo:g} .. {hi:g} ({why}); check the file")
+    elif key in NONZERO_RANGES:
+        lo, hi, why = NONZERO_RANGES[key]
+        if not lo <= abs(value) <= hi:
+            raise InputError(f"{where}: its magnitude must be {lo:g} .. {hi:g} ({why}); check "
+                             f"the file")
+    elif _COEFFICIENT.match(key) and abs(value) > COEFFICIENT_MAX:
+        raise InputError(f"{where} is beyond ±{COEFFICIENT_MAX:g}, far outside any Magic Formula "
+                         f"fit (Pacejka 2012 ch. 4 tables); check the file")
+    elif key in tir.sections.get("SCALING_COEFFICIENTS", {}) and not 0.0 <= value <= SCALING_MAX:
+        raise InputError(f"{where} is outside 0 .. {SCALING_MAX:g} (a scaling factor, 1: as "
+                         f"fitted, Pacejka 2012 §4.3.2); check the file")
+    for lo_key, hi_key in (("KPUMIN", "KPUMAX"), ("ALPMIN", "ALPMAX")):
+        if key == hi_key and not tir.get(lo_key, -math.inf) < value:
+            raise InputError(f"{where} is not above {lo_key} = {tir.get(lo_key)!r}; the fitted "
+                             f"range must not be empty")
 
 
 def _check_units(tir: TirData) -> None:

@@ -31,6 +31,7 @@ from mintime.errors import InputError
 from vehicle.candidates import Candidate
 from vehicle.context import LEFT, WHEELS, Context, smooth_max
 from vehicle.parameters import Param
+from vehicle.ranges import RANGES
 from vehicle.tyre import MagicFormula, read_tir
 
 NAME = "tyres"
@@ -102,6 +103,19 @@ def check(values: dict, where: str, overrides: dict | None = None) -> None:
     if values.get("tyre_radius") is None:
         values["tyre_radius"] = mf.unloaded_radius - mf.nominal_load / \
             values["tyre_vertical_stiffness"]
+    _check_derived(values, where, tir.path)
+
+
+def _check_derived(values: dict, where: str, tir_path: Path) -> None:
+    """The radius and stiffness taken from the .tir file must lie in the hard ranges of the keys
+    they stand for (vehicle/ranges.py): the loaded radius UNLOADED_RADIUS - FNOMIN /
+    VERTICAL_STIFFNESS of a soft tyre under a large nominal load can be near zero."""
+    for name, unit in (("tyre_radius", "m"), ("tyre_vertical_stiffness", "N/m")):
+        lo, hi = RANGES[name].hard
+        if not lo <= values[name] <= hi:
+            raise InputError(f"{where}: tyres.{name} = {values[name]:.4g} {unit} (from tyre "
+                             f"file '{tir_path}') is outside {lo:g} .. {hi:g} {unit} "
+                             f"({RANGES[name].source}); fix the file or give tyres.{name}")
 
 
 def _steer(ctx: Context, w: str):
