@@ -21,7 +21,7 @@ design spin axis, so they are part of the fits.
 from __future__ import annotations
 
 from vehicle.context import Context
-from vehicle.kinematics import KinematicFit, corner_from_values, kinematic_paths
+from vehicle.kinematics import KinematicFit, check_corner, corner_from_values, kinematic_paths
 
 NAME = "kinematics"
 OPTIONAL = True
@@ -34,7 +34,12 @@ RACK_MAX = 0.045    # m, fitted rack travel either way (the default rack reaches
 
 
 def check(values: dict, where: str) -> None:
-    """Replace roll centres and instant-centre angles by those of the hardpoints."""
+    """Check the hardpoints of both axles (:func:`vehicle.kinematics.check_corner`, whether
+    kinematics is on or not: compliance uses them too); with kinematics on, replace the roll
+    centres and instant-centre angles by those of the hardpoints."""
+    for axle in ("front", "rear"):
+        check_corner(corner_from_values(values, axle), f"{where}: [hardpoints.{axle}]",
+                     TRAVEL_MAX, RACK_MAX if axle == "front" else 0.0)
     if not values.get(NAME):
         return
     for axle in ("front", "rear"):

@@ -258,6 +258,99 @@ def corner_from_values(values: dict, axle: str) -> CornerGeometry:
     return replace(base, **pts, spin_axis=spin)
 
 
+# ---------------------------------------------------------------------------- validity checks
+
+MIN_LINK = 0.02      # m: a link or wishbone leg shorter than 20 mm is no link (FS: 0.15-0.45 m)
+MIN_SPREAD = 0.02    # m: pivots, ball joints closer than this are one point (FS: >= 0.1 m)
+MIN_HEIGHT = 0.02    # m: distance of a ball joint from its wishbone's pivot axis, of the upright
+
+
+def _distance_to_line(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Distance of ``p`` from the line through ``a``, ``b`` (``|a - b| > 0``)."""
+    return float(np.linalg.norm(np.cross(p - a, b - a)) / np.linalg.norm(b - a))
+
+
+def _corner_problems(c: CornerGeometry) -> list[str]:
+    """What makes ``c`` no valid double wishbone (empty if it is one), naming the points."""
+    problems = []
+    for arm in ("lower", "upper"):
+        front, rear, outer = (getattr(c, f"{arm}_{k}") for k in ("front", "rear", "outer"))
+        if np.linalg.norm(front - rear) < MIN_SPREAD:
+            problems.append(f"{arm}_front and {arm}_rear coincide (the {arm} wishbone has no "
+                            f"pivot axis)")
+        elif _distance_to_line(outer, front, rear) < MIN_HEIGHT:
+            problems.append(f"{arm}_outer lies on the line of {arm}_front and {arm}_rear (the "
+                            f"{arm} wishbone is a degenerate triangle)")
+        if not outer[1] > max(front[1], rear[1]) + MIN_SPREAD / 2:
+            problems.append(f"{arm}_outer (y = {outer[1]:g} m) is not outboard of {arm}_front and"
+                            f" {arm}_rear (y = {front[1]:g}, {rear[1]:g} m)")
+    if not c.upper_outer[2] > c.lower_outer[2] + MIN_HEIGHT:
+        problems.append(f"upper_outer (z = {c.upper_outer[2]:g} m) is not above lower_outer "
+                        f"(z = {c.lower_outer[2]:g} m)")
+    if np.linalg.norm(c.tie_outer - c.tie_inner) < MIN_LINK:
+        problems.append("tie_inner and tie_outer coincide (a tie rod of zero length)")
+    elif not c.tie_outer[1] > c.tie_inner[1]:
+        problems.append(f"tie_outer (y = {c.tie_outer[1]:g} m) is not outboard of tie_inner "
+                        f"(y = {c.tie_inner[1]:g} m)")
+    upright = (c.lower_outer, c.upper_outer, c.tie_outer)
+    if min(np.linalg.norm(upright[i] - upright[j]) for i, j in ((0, 1), (0, 2), (1, 2))) \
+            < MIN_SPREAD or _distance_to_line(c.tie_outer, c.lower_outer, c.upper_outer) \
+            < MIN_HEIGHT / 2:
+        problems.append("lower_outer, upper_outer and tie_outer are (nearly) on one line or "
+                        "coincide: the upright is not held")
+    inner_y = max(c.lower_front[1], c.lower_rear[1], c.upper_front[1], c.upper_rear[1])
+    if not c.wheel_centre[1] > inner_y:
+        problems.append(f"wheel_centre (y = {c.wheel_centre[1]:g} m) is inside the chassis "
+                        f"pivots (y up to {inner_y:g} m)")
+    if c.push_inner is not None and np.linalg.norm(c.push_outer - c.push_inner) < MIN_LINK:
+        problems.append("push_inner and push_outer coincide (a push rod of zero length)")
+    return problems
+
+
+def check_corner(corner: CornerGeometry, where: str, travel_max: float = 0.04,
+                 rack_max: float = 0.045) -> None:
+    """InputError unless ``corner`` is a valid double wishbone over its whole travel.
+
+    Static checks (:func:`_corner_problems`, thresholds :data:`MIN_LINK`, :data:`MIN_SPREAD`,
+    :data:`MIN_HEIGHT`: millimetre-scale, far below any FS corner): non-degenerate wishbone
+    triangles, ball joints outboard of their pivots, the upper ball joint above the lower, a tie
+    rod of non-zero length outboard of its inner end, an upright held by three distinct
+    non-collinear points, the wheel centre outboard of the chassis pivots.  Then the linkage
+    must assemble (the 3-point method, thesis eq. 28) at every wheel travel of +-``travel_max``
+    (5 points) and, for a front corner, rack +-``rack_max`` at each.
+
+    Parameters
+    ----------
+    corner : CornerGeometry
+        The left corner.
+    where : str
+        Prefix of the message (``"vehicle file 'car.toml': [hardpoints.front]"``).
+    """
+    problems = _corner_problems(corner)
+    if problems:
+        raise InputError(f"{where} is no valid double wishbone: {'; '.join(problems)}; fix "
+                         f"these hardpoints")
+    racks = (0.0, -rack_max, rack_max) if corner.axle == "front" else (0.0,)
+    with np.errstate(all="raise"):
+        for travel in np.linspace(-travel_max, travel_max, 5):
+            for rack in racks:
+                try:
+                    pose = solve_pose(corner, float(travel), rack)
+                    ok = np.all(np.isfinite(pose.wheel_centre)) and np.all(
+                        np.isfinite(pose.spin_axis))
+                except (InputError, FloatingPointError, ZeroDivisionError, ValueError,
+                        np.linalg.LinAlgError) as exc:
+                    ok, why = False, str(exc)
+                else:
+                    why = "a non-finite pose"
+                if not ok:
+                    raise InputError(f"{where}: the linkage cannot be assembled at wheel travel "
+                                     f"{travel * 1000:+.0f} mm, rack {rack * 1000:+.0f} mm "
+                                     f"({why}); the wishbones, upright points and tie rod "
+                                     f"(lower_*, upper_*, tie_*) do not fit together over the "
+                                     f"travel: fix these hardpoints")
+
+
 # ---------------------------------------------------------------------------- 3-point method
 
 def sphere_intersection(centres: tuple, radii: tuple, near: np.ndarray) -> np.ndarray:
