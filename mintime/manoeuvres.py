@@ -1,0 +1,365 @@
+"""Driven manoeuvres for synthetic logs: open- and closed-loop driver inputs through the model.
+
+The minimum-time runs of :mod:`mintime.synth` (``skidpad``, ``acceleration``) need an OCP; the
+manoeuvres here need none.  A *driver* -- a function of the time and the states, at the log's
+sample rate (a digital driver holding each input's rate for one sample) -- sets the steering
+wheel angle, throttle and brake pedal force, and the time-domain vehicle model
+(:func:`vehicle.model.build_vehicle`, with the ground pose of :func:`ocp.simulate.add_planar_pose`)
+is integrated by IDAS (tolerance 1e-8) over each sample.  The model's controls are the input
+rates, bounded by the vehicle file's driver limits; a driver's target is reached at the rate
+needed, clipped to those limits.  Manoeuvres (:data:`PARAMS` lists every option, its default
+and range):
+
+``steady_circle``
+    Constant-radius test with the speed ramped slowly (ISO 4138, "constant radius" method): a
+    path controller holds the circle of radius ``radius`` (> 0 a left turn) -- the yaw-rate
+    reference is the circle's ``v / R`` plus a second-order correction of the distance and
+    heading errors, ``r_ref = v (1/R + e / l^2 + 2 o / l)`` (``e`` outward distance error, ``o``
+    outward heading error of the velocity, ``l`` the preview length: critically damped error
+    dynamics ``e'' + 2 (v/l) e' + (v/l)^2 e = 0``), and a proportional-integral yaw-rate loop
+    from the Ackermann feed-forward steers to it.  A PI speed loop ramps ``v_ref = speed + ramp
+    t``.  The run stops when the car can no longer hold the radius (distance error above
+    ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad).
+``coastdown``
+    From ``speed`` straight ahead, throttle and brakes off, until the speed falls to
+    ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).
+``step_steer``
+    At ``speed`` held by the PI speed loop, straight for ``t_step``, then the steering wheel
+    ramps to ``steer`` in ``rise_time`` and is held (ISO 7401 step steer input).
+``braking``
+    At ``speed`` for ``cruise`` seconds (the speed loop), then throttle off and the pedal force
+    ramped at ``pedal_rate`` to ``pedal_force`` and held until the speed falls to ``end_speed``
+    (straight-line braking; the stop ends the run).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from mintime.errors import InputError
+from ocp.model import Model
+from ocp.simulate import SimulationError, _quiet_stderr, add_planar_pose, consistent_algebraics
+from vehicle.context import suggest
+from vehicle.parameters import VehicleSpec
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option of a manoeuvre: default, range [lo, hi] (SI) and what it is."""
+
+    default: float
+    lo: float
+    hi: float
+    unit: str
+    doc: str
+
+
+PARAMS: dict[str, dict[str, Option]] = {
+    "steady_circle": {
+        "radius": Option(15.0, -200.0, 200.0, "m", "circle radius, > 0 left turn (|R| >= 5)"),
+        "speed": Option(8.0, 5.0, 30.0, "m/s", "speed at the start of the ramp"),
+        "ramp": Option(0.1, 0.02, 1.0, "m/s^2", "rate of the speed ramp (slow: quasi-steady)"),
+        "duration": Option(150.0, 10.0, 600.0, "s", "longest run (it ends at the limit)"),
+        "tolerance": Option(0.5, 0.1, 5.0, "m", "distance from the circle that ends the run"),
+        "preview": Option(6.0, 1.0, 50.0, "m", "preview length l of the path controller"),
+    },
+    "coastdown": {
+        "speed": Option(25.0, 8.0, 40.0, "m/s", "speed at the start"),
+        "end_speed": Option(5.0, 2.0, 30.0, "m/s", "speed that ends the run"),
+        "duration": Option(60.0, 1.0, 600.0, "s", "longest run"),
+    },
+    "step_steer": {
+        "speed": Option(15.0, 5.0, 35.0, "m/s", "speed, held by the speed loop"),
+        "steer": Option(0.05, -1.5, 1.5, "rad", "steering wheel step, > 0 to the left"),
+        "rise_time": Option(0.15, 0.0, 2.0, "s", "time of the steering ramp (ISO 7401: fast)"),
+        "t_step": Option(1.0, 0.2, 20.0, "s", "straight running before the step"),
+        "duration": Option(12.0, 1.0, 600.0, "s", "length of the run"),
+    },
+    "braking": {
+        "speed": Option(25.0, 6.0, 40.0, "m/s", "speed before braking"),
+        "cruise": Option(2.0, 0.2, 30.0, "s", "constant-speed running before braking"),
+        "pedal_force": Option(400.0, 10.0, 1000.0, "N", "held brake pedal force"),
+        "pedal_rate": Option(2000.0, 100.0, 10000.0, "N/s", "rate of the pedal force ramp"),
+        "end_speed": Option(3.0, 1.0, 20.0, "m/s", "speed that ends the run"),
+    },
+}
+DRIVEN = tuple(PARAMS)
+RATE = 100.0            # Hz: driver and log samples
+SLIP_LIMIT = 0.2        # rad: side-slip at which the car has spun (the run ends)
+SETTLE = 1.0            # s: run before t = 0 from the rolling start, not logged
+
+
+def options(manoeuvre: str, given: dict) -> dict[str, float]:
+    """The manoeuvre's options: defaults replaced by ``given``; InputError naming an unknown
+    option (with the close match), a value that is no number or is out of range."""
+    table = PARAMS[manoeuvre]
+    out = {k: o.default for k, o in table.items()}
+    for key, value in given.items():
+        if key not in table:
+            raise InputError(f"{manoeuvre} has no option {key!r}{suggest(key, table)}; options: "
+                             f"{', '.join(table)}")
+        o = table[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                not np.isfinite(value):
+            raise InputError(f"--param {key}={value!r} must be a number [{o.unit}]")
+        if not o.lo <= value <= o.hi:
+            raise InputError(f"--param {key}={value:g} is outside {o.lo:g}..{o.hi:g} {o.unit} "
+                             f"({o.doc})")
+        out[key] = float(value)
+    if manoeuvre == "steady_circle" and abs(out["radius"]) < 5.0:
+        raise InputError(f"--param radius={out['radius']:g} m: |radius| must be at least 5 m "
+                         "(> 0 a left turn, < 0 a right turn)")
+    return out
+
+
+Driver = Callable[[float, dict], "dict[str, float] | str"]
+
+
+class ClosedLoop:
+    """The vehicle model with its ground pose, integrated one driver sample at a time.
+
+    Parameters
+    ----------
+    model : Model
+        The time-domain vehicle model.
+    p : array
+        Its parameter vector.
+    dt : float
+        Sample time of the driver and the log [s].
+    """
+
+    def __init__(self, model: Model, p: np.ndarray, dt: float = 1.0 / RATE):
+        self.model, self.sim, self.p, self.dt = model, add_planar_pose(model), np.asarray(p), dt
+        sim = self.sim
+        xs, zs = ca.SX.sym("x", len(sim.states)), ca.SX.sym("z", len(sim.algebraics))
+        us, ps = ca.SX.sym("u", len(sim.controls)), ca.SX.sym("p", len(sim.parameters))
+        dae = {"x": xs, "z": zs, "p": ca.vertcat(us, ps), "ode": sim.f(xs, us, zs, ps),
+               "alg": sim.g(xs, us, zs, ps)}
+        self.step = ca.integrator("step", "idas", dae, 0.0, dt, {
+            "abstol": 1e-8, "reltol": 1e-8, "disable_internal_warnings": True})
+        self.states = sim.names("states")
+        self.rate_max = {c.name.removesuffix("_rate"): (c.lb, c.ub) for c in sim.controls}
+        self.bounds = {v.name: (v.lb, v.ub) for v in sim.states}
+
+    def run(self, x0: dict[str, float], driver: Driver, duration: float, settle: float = 0.0
+            ) -> tuple[dict[str, np.ndarray], str | None]:
+        """Integrate from ``x0`` (states by name, others 0) for up to ``duration`` seconds.
+
+        The run starts at ``t = -settle``: the driver holds the start condition while the wheel
+        slips and the side-slip settle from ``x0`` (a rolling start is no equilibrium), and
+        only ``t >= 0`` is returned.
+
+        ``driver(t, states)`` returns the input targets (``delta_sw``, ``throttle``,
+        ``f_brake_pedal``; missing ones held) for the end of the next sample, or a string: the
+        reason to end the run there.  Returns the channels (``t``, every state, algebraic and
+        output) and None, or the reason the run ended early (the driver's, or where IDAS
+        stopped: the car spun, a wheel locked).
+        """
+        x = np.array([float(x0.get(n, 0.0)) for n in self.states])
+        u = np.zeros(len(self.sim.controls))
+        z_guess = np.array([x0.get("v_x", 0.0) * x0.get("psi_dot", 0.0) if v.name == "a_y"
+                            else 0.0 for v in self.sim.algebraics])
+        z = consistent_algebraics(self.sim, x, u, self.p, z_guess)
+        X, Z, U, reason = [x], [z], [], None
+        for k in range(int(round((duration + settle) / self.dt))):
+            t = k * self.dt - settle
+            target = driver(t, dict(zip(self.states, x)))
+            if isinstance(target, str):
+                reason = f"{target} at t = {t:.2f} s"
+                break
+            u = self._rates(x, target)
+            try:
+                with _quiet_stderr():
+                    res = self.step(x0=x, z0=z, p=np.concatenate([u, self.p]))
+            except RuntimeError as exc:
+                reason = f"the integrator stopped at t = {t:.2f} s ({SimulationError.__name__}: " \
+                         f"{str(exc).strip().splitlines()[-1][:80]})"
+                break
+            x, z = np.array(res["xf"]).ravel(), np.array(res["zf"]).ravel()
+            X.append(x)
+            Z.append(z)
+            U.append(u)
+        U.append(U[-1] if U else u)
+        ch = self._channels(np.array(X).T, np.array(Z).T, np.array(U).T)
+        keep = ch["t"] >= settle - 1e-9
+        return {k: v[keep] - (settle if k == "t" else 0.0) for k, v in ch.items()}, reason
+
+    def _rates(self, x: np.ndarray, target: dict[str, float]) -> np.ndarray:
+        """Control vector: the input rates reaching ``target`` in one sample, within limits."""
+        u = np.zeros(len(self.sim.controls))
+        for i, c in enumerate(self.sim.controls):
+            name = c.name.removesuffix("_rate")
+            if name not in target:
+                continue
+            lo, hi = self.bounds[name]
+            now = x[self.states.index(name)]
+            goal = float(np.clip(target[name], lo, hi))
+            u[i] = float(np.clip((goal - now) / self.dt, c.lb, c.ub))
+        return u
+
+    def _channels(self, X: np.ndarray, Z: np.ndarray, U: np.ndarray) -> dict[str, np.ndarray]:
+        n = X.shape[1]
+        ch = {"t": np.arange(n) * self.dt}
+        ch.update({v.name: X[i] for i, v in enumerate(self.sim.states)})
+        ch.update({v.name: Z[i] for i, v in enumerate(self.sim.algebraics)})
+        outs = self.sim.outputs.map(n)(X, U, Z, np.repeat(self.p[:, None], n, 1))
+        outs = outs if isinstance(outs, (list, tuple)) else [outs]
+        for name, val in zip(self.sim.outputs.name_out(), outs):
+            ch.setdefault(name, np.array(val).ravel())
+        return ch
+
+
+# --- drivers -----------------------------------------------------------------------------------
+
+class SpeedLoop:
+    """PI throttle loop holding ``v_ref(t)``: the throttle that gives the drive force
+    ``m (k_p e + k_i int e)`` plus the feed-forward of the drag (gains from the car: the drive
+    force per unit throttle is ``T_max G eta / R``; closed-loop bandwidth about 1 rad/s)."""
+
+    def __init__(self, spec: VehicleSpec, v_ref: Callable[[float], float], dt: float):
+        self.spec, self.v_ref, self.dt, self.integral = spec, v_ref, dt, 0.0
+        self.force_per_throttle = spec["motor_torque_max"] * spec["gear_ratio"] * \
+            spec["drivetrain_efficiency"] / spec["tyre_radius"]
+
+    def __call__(self, t: float, v: float) -> float:
+        s = self.spec
+        err = self.v_ref(t) - v
+        self.integral = float(np.clip(self.integral + err * self.dt, -20.0, 20.0))
+        drag = 0.5 * s["air_density"] * s["cda"] * v**2 if s["aero"] else 0.0
+        force = drag + s["mass"] * (2.0 * err + 1.0 * self.integral)
+        return float(np.clip(force / self.force_per_throttle, 0.0, 1.0))
+
+
+def _steering_ratio(spec: VehicleSpec) -> float:
+    """Steering wheel angle per mean front road-wheel angle (``steering_arm / c_factor``)."""
+    return spec["steering_arm"] / spec["c_factor"]
+
+
+def _speed(x: dict) -> float:
+    return float(np.hypot(x["v_x"], x["v_y"]))
+
+
+def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
+    """The path and speed loops of ``steady_circle`` (see the module docstring)."""
+    R, sign = abs(o["radius"]), float(np.sign(o["radius"]))
+    centre = np.array([0.0, o["radius"]])
+    L, ratio, l_p = spec["wheelbase"], _steering_ratio(spec), o["preview"]
+    speed = SpeedLoop(spec, lambda t: o["speed"] + o["ramp"] * max(t, 0.0), dt)
+    sw_max = spec["steering_wheel_max"]
+    state = {"integral": 0.0}
+
+    def drive(t: float, x: dict) -> dict | str:
+        v = _speed(x)
+        rho = np.array([x["x_pos"], x["y_pos"]]) - centre
+        dist = float(np.hypot(*rho))
+        e = dist - R
+        course = x["psi"] + np.arctan2(x["v_y"], x["v_x"])
+        tangent = np.arctan2(sign * rho[0], -sign * rho[1])
+        o_out = -sign * float(np.angle(np.exp(1j * (course - tangent))))
+        if t > 0.0 and abs(e) > o["tolerance"]:
+            return f"the car could no longer hold the radius ({e:+.2f} m off the circle)"
+        if abs(np.arctan2(x["v_y"], x["v_x"])) > SLIP_LIMIT:
+            return "the car spun (side-slip above 0.2 rad)"
+        r_ref = sign * v * (1.0 / R + e / l_p**2 + 2.0 * o_out / l_p)
+        err = r_ref - x["psi_dot"]
+        gain = ratio * L / max(v, 1.0)          # steering wheel per yaw rate, kinematic
+        state["integral"] += err * dt
+        sw = sign * ratio * L / R + gain * (1.0 * err + 4.0 * state["integral"])
+        if t > 0.0 and abs(sw) >= sw_max:
+            return "the steering wheel reached its stop"
+        return {"delta_sw": sw, "throttle": speed(t, v), "f_brake_pedal": 0.0}
+    return drive
+
+
+def coast_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
+    """Inputs off (before t = 0 the speed held); the run ends at ``end_speed``."""
+    speed = SpeedLoop(spec, lambda t: o["speed"], dt)
+
+    def drive(t: float, x: dict) -> dict | str:
+        if t < 0:
+            return {"delta_sw": 0.0, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
+        if _speed(x) <= o["end_speed"]:
+            return f"the speed fell to {o['end_speed']:g} m/s"
+        return {"delta_sw": 0.0, "throttle": 0.0, "f_brake_pedal": 0.0}
+    return drive
+
+
+def step_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
+    """Steering ramp to ``steer`` over ``rise_time`` after ``t_step``; speed held."""
+    speed = SpeedLoop(spec, lambda t: o["speed"], dt)
+
+    def drive(t: float, x: dict) -> dict:
+        frac = 1.0 if o["rise_time"] <= 0 else (t + dt - o["t_step"]) / o["rise_time"]
+        sw = o["steer"] * float(np.clip(frac, 0.0, 1.0)) if t + dt > o["t_step"] > 0 else 0.0
+        return {"delta_sw": sw, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
+    return drive
+
+
+def braking_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
+    """Cruise at ``speed``, then throttle off and the pedal force ramped and held."""
+    speed = SpeedLoop(spec, lambda t: o["speed"], dt)
+
+    def drive(t: float, x: dict) -> dict | str:
+        v = _speed(x)
+        if t < o["cruise"]:
+            return {"delta_sw": 0.0, "throttle": speed(t, v), "f_brake_pedal": 0.0}
+        if v <= o["end_speed"]:
+            return f"the car slowed to {o['end_speed']:g} m/s"
+        force = min(o["pedal_force"], o["pedal_rate"] * (t + dt - o["cruise"]))
+        return {"delta_sw": 0.0, "throttle": 0.0, "f_brake_pedal": force}
+    return drive
+
+
+def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
+                  delta_sw: float = 0.0, throttle: float = 0.0) -> dict[str, float]:
+    """A rolling start: ``v_x = v``, wheels at free rolling ``v / R_tyre``, pose at the origin
+    heading along ground x."""
+    spin = v / spec["tyre_radius"]
+    return {"v_x": v, "psi_dot": yaw_rate, "delta_sw": delta_sw, "throttle": throttle,
+            **{f"omega_{w}": spin for w in ("fl", "fr", "rl", "rr")}}
+
+
+def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None = None
+          ) -> tuple[dict[str, np.ndarray], str | None, dict]:
+    """Run a driven manoeuvre of ``spec``: the model's channels at :data:`RATE`, why it ended
+    early (None: it ran its duration) and the options used.
+
+    Parameters
+    ----------
+    spec : VehicleSpec
+        The car that drives (hidden values included).
+    manoeuvre : str
+        One of :data:`DRIVEN`.
+    params : dict
+        Options replacing the defaults of :data:`PARAMS`.
+    model : Model, optional
+        The time-domain model of ``spec`` (built if not given).
+    """
+    from vehicle.model import build_vehicle
+
+    if manoeuvre not in PARAMS:
+        raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of "
+                         f"{', '.join(DRIVEN)}")
+    o = options(manoeuvre, params)
+    model = model if model is not None else build_vehicle(spec)
+    loop = ClosedLoop(model, model.parameter_values())
+    dt = loop.dt
+    if manoeuvre == "steady_circle":
+        ratio = _steering_ratio(spec)
+        x0 = initial_state(spec, o["speed"], o["speed"] / o["radius"],
+                           ratio * spec["wheelbase"] / o["radius"], 0.05)
+        ch, why = loop.run(x0, circle_driver(spec, o, dt), o["duration"], SETTLE)
+    elif manoeuvre == "coastdown":
+        ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
+                           coast_driver(spec, o, dt), o["duration"], SETTLE)
+    elif manoeuvre == "step_steer":
+        ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
+                           step_driver(spec, o, dt), o["duration"], SETTLE)
+    else:
+        ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
+                           braking_driver(spec, o, dt), 600.0, SETTLE)
+    return ch, why, o
