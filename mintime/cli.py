@@ -32,6 +32,7 @@ INTERVALS_MIN, INTERVALS_MAX = 10, 5000
 # Commands that live in their own module: name -> module exposing ``add_command(sub)`` (adds its
 # subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
 COMMANDS: dict[str, str] = {
+    "sweep": "mintime.sweep",
 }
 LABEL_WIDTH = 38  # column where the values start
 

@@ -1,0 +1,184 @@
+"""Solving one case of a sweep in a worker process (local, or a Dask worker on another machine).
+
+Each worker keeps the problems it has built, one per *structure* (:func:`structure_key`: the
+model's CasADi Functions, variable names, scales and bounds, the parameters' names, and what the transcription takes
+from the car outside the model, the width): a case whose changed values are all CasADi
+parameters (every float key of the vehicle file, and values derived from them such as link
+stiffnesses) reuses the built problem and its compiled derivative code, and is solved with
+``Solver.solve(parameters=...)`` -- the parameter vector taken from the case's own model, so
+derived values are right.  A string key (``differential``) or a switch (``--compliant``) gives
+another structure and another build.
+
+Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
+barrier; :data:`WARM_IPOPT`) when the parent sends one of the same structure, else cold from
+the case's own first guess (:func:`mintime.run.make_problem`).  A case that does not converge is
+tried once more from a different first guess -- cold if the first start was warm, else the
+point-mass guess at 80 % of the friction -- and each attempt's IPOPT status is returned.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+from mintime.errors import InputError
+from mintime.run import (DEFAULT_INTERVALS, DEFAULT_SPACING, GUESS_MU, _guess, _mirror_check,
+                         lap_times, make_problem, score)
+from mintime.sweep_case import Case, file_sha256
+from ocp.model import Model
+from ocp.solve import Solver
+from ocp.transcription import Problem, Transcription
+from tracks.events import Event, get_event
+from vehicle.model import build_spatial, load
+from vehicle.parameters import VehicleSpec
+
+# Warm start: IPOPT starts from the given primal and dual values (warm_start_init_point) with a
+# small barrier and small pushes off the bounds, so that it does not throw the start away.  On
+# the skid-pad at 30 intervals: 5-16 iterations for a 10-25 % change of arb_front against 40-49
+# cold (see bench/bench_sweep.py).
+WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-5,
+              "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
+              "warm_start_mult_bound_push": 1e-6, "warm_start_slack_bound_frac": 1e-6,
+              "warm_start_slack_bound_push": 1e-6}
+CAUTIOUS_MU = 0.8        # retry guess: the point mass at 80 % of the friction of the first guess
+MAX_GROUPS = 4           # built problems kept per worker (least recently used dropped)
+
+
+@dataclass
+class _Group:
+    """A built problem of one structure: the transcription and its two solvers."""
+
+    problem: Problem
+    cold: Solver
+    warm: Solver | None = None
+
+
+_GROUPS: "OrderedDict[str, _Group]" = OrderedDict()
+_SPECS: dict[tuple[str, str], VehicleSpec] = {}
+
+
+def intervals_of(event: Event, intervals: int | None) -> int:
+    """Mesh intervals of ``event``: given, or the default of :func:`mintime.run.run`."""
+    return intervals or DEFAULT_INTERVALS.get(event.name) or \
+        max(50, int(event.line.length / DEFAULT_SPACING))
+
+
+def case_spec(case: Case) -> VehicleSpec:
+    """The case's car: the vehicle file (checked to be the file the case was made from) with
+    the case's changes applied."""
+    cache = (case.vehicle_path, case.vehicle_sha256)
+    if cache not in _SPECS:
+        spec = load(case.vehicle_path)
+        tyre = file_sha256(spec["tyre_file"])
+        if spec.sha256 != case.vehicle_sha256 or tyre != case.tyre_sha256:
+            raise InputError(f"vehicle file '{case.vehicle_path}' or its tyre file changed since "
+                             "the sweep started (SHA-256 differs); a sweep solves one car, so "
+                             "run it again to sweep the new file")
+        _SPECS.clear()
+        _SPECS[cache] = spec
+    return _SPECS[cache].with_values(**case.changes)
+
+
+def structure_key(model: Model, spec: VehicleSpec, case: Case) -> str:
+    """Hash of what a built problem depends on besides parameter values (see module doc)."""
+    h = hashlib.sha256()
+    for f in (model.f, model.g, model.h, model.outputs):
+        h.update(f.serialize().encode())
+    for kind in ("states", "controls", "algebraics"):
+        h.update(repr([(v.name, v.scale, v.lb, v.ub) for v in getattr(model, kind)]).encode())
+    h.update(repr(model.names("parameters")).encode())   # values (and their scales) are inputs
+    for chans in (model.residuals, model.constraints):
+        h.update(repr([(c.name, c.scale, c.lb, c.ub) for c in chans]).encode())
+    h.update(repr((spec["width"], case.event_id, case.intervals, case.untimed_weight)).encode())
+    return h.hexdigest()[:20]
+
+
+def _group(key: str, event: Event, spec: VehicleSpec, model: Model, case: Case) -> tuple[_Group, float]:
+    """The built problem of structure ``key`` (built now if new); and the build time [s]."""
+    if key in _GROUPS:
+        _GROUPS.move_to_end(key)
+        return _GROUPS[key], 0.0
+    t0 = time.perf_counter()
+    problem = make_problem(event, spec, model, case.intervals, case.untimed_weight)
+    group = _Group(problem, Solver(Transcription(problem)))
+    _GROUPS[key] = group
+    while len(_GROUPS) > MAX_GROUPS:
+        _GROUPS.popitem(last=False)
+    return group, time.perf_counter() - t0
+
+
+class _WithParameters:
+    """A solver whose ``solve()`` uses the case's parameters (for the mirror check)."""
+
+    def __init__(self, solver: Solver, parameters: dict):
+        self.solver, self.parameters = solver, parameters
+
+    def solve(self):
+        return self.solver.solve(self.parameters)
+
+
+def _attempt(group: _Group, start: str, params: dict, warm: dict | None, event: Event,
+             spec: VehicleSpec):
+    """One solve from ``start`` ('warm', 'cold' or 'cautious'), with the mirror check."""
+    problem = group.problem
+    if start == "warm":
+        if group.warm is None:
+            group.warm = Solver(group.cold.tr, WARM_IPOPT)
+        sol = group.warm.solve(params, warm=warm)
+    else:
+        mu = GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])
+        problem.guess = _guess(event, spec, mu * (CAUTIOUS_MU if start == "cautious" else 1.0))
+        sol = group.cold.solve(params)
+    if sol.stats["success"] and event.mirror is not None:
+        sol = _mirror_check(event, problem, _WithParameters(group.cold, params), sol)
+    return sol
+
+
+def solve_case(case: Case, warm: dict | None = None) -> dict:
+    """Solve ``case``; return its outcome (picklable).
+
+    Parameters
+    ----------
+    case : Case
+        The case.
+    warm : dict, optional
+        ``{'structure': key, 'from': case key, 'x', 'lam_x', 'lam_g'}``: a solved neighbour's
+        :attr:`Solution.warm`; used only if its structure is the case's.
+
+    Returns
+    -------
+    dict
+        ``solution`` (a :class:`ocp.solution.Solution`, or None if every attempt failed),
+        ``elapsed_time_s``, ``lap_times_s``, ``attempts`` (start, IPOPT status, iterations,
+        solve time each), ``structure``, ``warm_from``, ``build_time_s``, ``total_time_s``,
+        ``worker``.
+    """
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    t0 = time.perf_counter()
+    event = get_event(case.event)
+    spec = case_spec(case)
+    model = build_spatial(spec)
+    key = structure_key(model, spec, case)
+    group, build = _group(key, event, spec, model, case)
+    params = {v.name: v.value for v in model.parameters}
+    usable = warm is not None and warm.get("structure") == key
+    starts = ["warm", "cold"] if usable else ["cold", "cautious"]
+    attempts, sol = [], None
+    for start in starts:
+        sol = _attempt(group, start, params, warm if start == "warm" else None, event, spec)
+        st = sol.stats
+        attempts.append({"start": start, "status": st["status"], "success": st["success"],
+                         "iterations": st["iterations"], "solve_time_s": st["solve_time_s"]})
+        if st["success"]:
+            break
+    ok = sol is not None and sol.stats["success"]
+    laps = lap_times(event, sol) if ok else {}
+    return {"solution": sol if ok else None, "elapsed_time_s": score(event, laps) if ok else None,
+            "lap_times_s": laps, "attempts": attempts, "structure": key,
+            "warm_from": warm.get("from") if usable and attempts[0]["success"] else None,
+            "build_time_s": build, "total_time_s": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}
