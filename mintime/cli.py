@@ -11,6 +11,7 @@ bad input, 3 no convergence), never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import sys
@@ -63,6 +64,23 @@ def untimed_weight_arg(text: str) -> float:
     return value
 
 
+MAX_TIME_HELP = (f"wall-clock limit of each IPOPT solve in seconds (default {runner.MAX_TIME_S:g}); "
+                 "past it the solve stops with a message")
+
+
+def max_time_arg(text: str) -> float:
+    """argparse type of ``--max-time``: seconds, in [1, 86400]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not 1.0 <= value <= 86400.0:
+        raise argparse.ArgumentTypeError(
+            f"must be a number of seconds from 1 to 86400 (wall-clock limit of a solve), "
+            f"got {text!r}")
+    return value
+
+
 UNTIMED_HELP = ("weight of the time outside the timed segments in the objective, (0, 1]: 1 "
                 "(default) minimises the whole run; a small value such as 0.02 minimises the "
                 "event's score itself, the untimed laps becoming a run-up (slower to solve)")
@@ -84,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"mesh intervals, {INTERVALS_MIN}..{INTERVALS_MAX} (default: "
                             f"{', '.join(f'{k} {v}' for k, v in runner.DEFAULT_INTERVALS.items())}"
                             f", tracks 1 per {runner.DEFAULT_SPACING:g} m)")
+    solve.add_argument("--max-time", metavar="S", type=max_time_arg, default=runner.MAX_TIME_S,
+                       help=MAX_TIME_HELP)
     solve.add_argument("--out", metavar="DIR", type=Path, default=None,
                        help="results directory (default: results/EVENT/); replaced as a whole")
     solve.add_argument("--quiet", action="store_true", help="no progress display on stderr")
@@ -102,6 +122,8 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--out", metavar="DIR", type=Path, default=None,
                       help="write rigid/, compliant/, comparison.json and compare.png here")
     comp.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+    comp.add_argument("--max-time", metavar="S", type=max_time_arg, default=runner.MAX_TIME_S,
+                      help=MAX_TIME_HELP)
     comp.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
                       help=UNTIMED_HELP)
     sim = sub.add_parser("simulate", help="forward-simulate the car with given driver inputs",
@@ -228,12 +250,19 @@ def format_table(result: RunResult, out_dir: Path, info: dict) -> str:
         ("max speed", f"{info['max_speed_kmh']:.1f} km/h", 2),
         ("solver", f"{stats['status']}, {stats['iterations']} iterations", 2),
     ]
+    fallback = stats.get("fallback")
+    if fallback:
+        first = fallback["first"]
+        rows.append(("", f"(first attempt {first['status']} after {first['iterations']} "
+                         "iterations: solved again with the adaptive barrier, "
+                         "mu_strategy adaptive)", 2))
     mirror = stats.get("mirror") or {}
     if mirror.get("resolved"):
         kept = "kept" if mirror["improved"] else "not better, first kept"
         rows.append(("", f"(laps differed by {100 * abs(mirror['asymmetry']):.1f} %: solved "
                          f"again from the faster lap's mirror image, {kept})", 2))
     rows += [
+        ("build time (model, NLP, compiled code)", f"{info['build_time_s']:.1f} s", 2),
         ("solve time (IPOPT)", f"{info['solve_time_s']:.1f} s", 2),
         ("total time", f"{info['total_time_s']:.1f} s", 2),
         ("results", f"{out_dir}/", 2),
@@ -259,14 +288,26 @@ def cmd_solve(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
         spec = spec.with_values(compliance=True)
     out_dir = args.out if args.out is not None else Path("results") / event.name
     report.check_out_dir(out_dir)
-    try:
-        result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
-                            untimed_weight=args.untimed_weight)
-    except SolveError as exc:
-        raise SolveError(f"{exc}{_previous_note(out_dir)}") from None
-    info = report.write_results(result, out_dir)
+    print_warnings(spec, stderr)
+    with report.out_lock(out_dir):   # a second run into the same --out is refused
+        try:
+            result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
+                                untimed_weight=args.untimed_weight)
+        except SolveError as exc:
+            raise SolveError(f"{exc}{_previous_note(out_dir)}") from None
+        info = report.write_results(result, out_dir)
     print(format_table(result, out_dir, info), file=stdout)
     return 0
+
+
+def print_warnings(spec, stderr: TextIO) -> None:
+    """The vehicle file's soft-range warnings and defaulted keys, one line each, on stderr."""
+    for text in getattr(spec, "warnings", []):
+        print(f"mintime: warning: {text}", file=stderr)
+    defaulted = list(getattr(spec, "defaulted", ()))
+    if defaulted:
+        print(f"mintime: note: defaulted (not in the vehicle file): {', '.join(defaulted)}",
+              file=stderr)
 
 
 def _change_cell(change: dict) -> str:
@@ -304,10 +345,12 @@ def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int
     spec = vehicle_model.load(args.vehicle)
     if args.out is not None:
         compare.check_out_dir(args.out)
-    results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr,
-                                 args.untimed_weight)
-    info = compare.write(results, args.out) if args.out is not None else \
-        compare.comparison(results)
+    print_warnings(spec, stderr)
+    with report.out_lock(args.out) if args.out is not None else contextlib.nullcontext():
+        results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr,
+                                     args.untimed_weight)
+        info = compare.write(results, args.out) if args.out is not None else \
+            compare.comparison(results)
     print(format_comparison(info), file=stdout)
     return 0
 

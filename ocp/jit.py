@@ -7,7 +7,16 @@ Function's serialized form and the CasADi version: a model with the same structu
 parameter values changed) compiles once per machine.
 
 Set ``MINTIME_JIT=0`` to turn compilation off, ``MINTIME_CACHE`` to move the cache (default
-``~/.cache/mintime``).  Without a C compiler the Functions are used as they are.
+``~/.cache/mintime``; empty counts as unset, as the XDG base directory rule has it for
+``XDG_CACHE_HOME``, so it never means the working directory).  Without a C compiler the
+Functions are used as they are.
+
+Every library ``KEY.so`` has a checksum file ``KEY.sha256`` (SHA-256 of the library, written
+after the library, each by an atomic rename).  A library is loaded only if its checksum file
+exists and matches; otherwise (a library truncated or overwritten in place, a 0-byte or text
+file, a run killed between the two renames) it is compiled again and both are replaced.  Loading
+a damaged shared library is not an error Python can catch -- it ends the process with SIGBUS or
+SIGSEGV -- so the check comes before ``dlopen``.
 """
 
 from __future__ import annotations
@@ -34,8 +43,44 @@ def _compiler() -> str:
 
 
 def cache_dir() -> Path:
-    """Directory of the compiled libraries."""
-    return Path(os.environ.get("MINTIME_CACHE", Path.home() / ".cache" / "mintime"))
+    """Directory of the compiled libraries (``MINTIME_CACHE`` unless unset or empty)."""
+    given = os.environ.get("MINTIME_CACHE", "")
+    return Path(given) if given else Path.home() / ".cache" / "mintime"
+
+
+def _digest(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _checksum_file(library: Path) -> Path:
+    return library.with_suffix(".sha256")
+
+
+def verified(library: Path) -> bool:
+    """Whether ``library`` exists and matches the checksum written beside it."""
+    try:
+        expected = _checksum_file(library).read_text(encoding="ascii").strip()
+        return len(expected) == 64 and _digest(library) == expected
+    except (OSError, ValueError):
+        return False
+
+
+def _install(built: Path, target: Path) -> None:
+    """Copy the compiled ``built`` to ``target``, then its checksum beside it (each atomic)."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tag = f".{os.getpid()}.part"
+    partial = target.with_suffix(tag)
+    shutil.copyfile(built, partial)
+    os.replace(partial, target)      # atomic: a reader never sees half a file
+    checksum = _checksum_file(target)
+    partial = checksum.with_suffix(".sha256" + tag)
+    partial.write_text(_digest(target) + "\n", encoding="ascii")
+    os.replace(partial, checksum)    # written last: a library without it is not trusted
 
 
 def _key(f: ca.Function) -> str:
@@ -70,14 +115,13 @@ def compiled_all(functions: list[ca.Function]) -> list[ca.Function]:
     try:
         with tempfile.TemporaryDirectory() as tmp:
             jobs = {i: _start(f, tmp) for i, (f, t) in enumerate(zip(functions, targets))
-                    if not t.exists()}
+                    if not verified(t)}
             for i, (proc, out) in jobs.items():
                 if proc.wait() != 0:
                     raise subprocess.CalledProcessError(proc.returncode, "cc")
-                targets[i].parent.mkdir(parents=True, exist_ok=True)
-                partial = targets[i].with_suffix(f".{os.getpid()}.part")
-                shutil.copyfile(out, partial)
-                os.replace(partial, targets[i])      # atomic: a reader never sees half a file
+                _install(out, targets[i])
+        if not all(verified(t) for t in targets):   # replaced meanwhile by a damaged file
+            return list(functions)
         return [ca.external(f.name(), str(t)) for f, t in zip(functions, targets)]
     except (OSError, subprocess.CalledProcessError, RuntimeError):
         return list(functions)

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["vertex_params", "nearest_on_polyline", "distance_near_index", "catmull_rom"]
+__all__ = ["vertex_params", "nearest_on_polyline", "distance_near_index", "catmull_rom",
+           "self_crossing"]
 
 _CHUNK = 2_000_000   # [-] largest number of point-segment pairs evaluated at once
 
@@ -124,3 +125,69 @@ def catmull_rom(vertices: np.ndarray, closed: bool, spacing: float) -> np.ndarra
     if not closed:
         out.append(cp[-2:-1])
     return np.concatenate(out)
+
+
+MAX_PASSES = 64   # a polyline passing one grid cell more often than this overlaps itself
+
+
+def _cell_pairs(mid: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """Index pairs ``(i, j)``, ``i < j``, of segments whose midpoints lie in neighbouring cells
+    of a square grid of side ``cell``, and the largest number of midpoints in one cell."""
+    ij = np.floor((mid - mid.min(axis=0)) / cell).astype(np.int64)
+    ny = int(ij[:, 1].max()) + 3
+    ids = (ij[:, 0] + 1) * ny + (ij[:, 1] + 1)
+    order = np.argsort(ids, kind="stable")
+    sorted_ids = ids[order]
+    counts = np.unique(sorted_ids, return_counts=True)[1]
+    most = int(counts.max())
+    if most > MAX_PASSES:
+        return np.empty(0, int), np.empty(0, int), most
+    first, second = [], []
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            target = ids + dx * ny + dy
+            lo = np.searchsorted(sorted_ids, target, side="left")
+            hi = np.searchsorted(sorted_ids, target, side="right")
+            for k in range(most):
+                has = lo + k < hi
+                i = np.flatnonzero(has)
+                j = order[lo[has] + k]
+                keep = j > i
+                first.append(i[keep])
+                second.append(j[keep])
+    return np.concatenate(first), np.concatenate(second), most
+
+
+def self_crossing(vertices: np.ndarray, closed: bool) -> tuple[int, int] | None:
+    """First pair of non-adjacent segments of a polyline that cross, or None.
+
+    Two segments cross when each one's end points lie strictly on opposite sides of the other
+    (orientation test, the signs of two cross products each).  Crossing segments have midpoints
+    at most one segment length apart, so only segments in neighbouring cells of a grid as large
+    as the longest segment are compared: O(n) for a line that does not pile up on itself.  A
+    line passing one cell more than :data:`MAX_PASSES` times is reported as crossing there.
+    """
+    starts, vec = _segments(np.asarray(vertices, dtype=float), closed)
+    k = starts.shape[0]
+    if k < 3:
+        return None
+    mid = starts + 0.5 * vec
+    cell = float(np.hypot(*vec.T).max()) * 1.001 + 1e-12
+    i, j, most = _cell_pairs(mid, cell)
+    if most > MAX_PASSES:
+        ids = np.floor((mid - mid.min(axis=0)) / cell)
+        _, inverse, counts = np.unique(ids, axis=0, return_inverse=True, return_counts=True)
+        busy = np.flatnonzero(counts[inverse.reshape(-1)] == counts.max())
+        return int(busy[0]), int(busy[-1])
+    adjacent = (j - i == 1) | (closed & (i == 0) & (j == k - 1))
+    i, j = i[~adjacent], j[~adjacent]
+
+    def side(p0, v, q):
+        return v[:, 0] * (q[:, 1] - p0[:, 1]) - v[:, 1] * (q[:, 0] - p0[:, 0])
+    a, u, c, w = starts[i], vec[i], starts[j], vec[j]
+    cross = (side(a, u, c) * side(a, u, c + w) < 0) & (side(c, w, a) * side(c, w, a + u) < 0)
+    if not cross.any():
+        return None
+    hits = np.flatnonzero(cross)
+    best = hits[np.argmin(i[hits])]
+    return int(i[best]), int(j[best])

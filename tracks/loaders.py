@@ -25,18 +25,41 @@ wavelength, deviation bounded to 0.2 m) and the largest distance from the raw ce
 the smoothed line is kept in ``ReferenceLine.smoothing_deviation`` (FSG.yaml: 0.20 m; 0.21 m to the
 cone-polygon midpoints used by the tests).  Every problem with a file raises one
 :class:`mintime.errors.InputError` naming the file, the problem and the fix.
+
+Checks (issue 11), each an InputError saying where (line / cone, or s, x, y) and how to fix it:
+
+- the file: not a regular file (directory, pipe), unreadable, over :data:`MAX_BYTES`, binary (a
+  NUL byte), not UTF-8, YAML nested past the parser's recursion;
+- the numbers: coordinates beyond :data:`MAX_COORD` (1e8 m, larger than any map projection's
+  range; 1e300 m made the 1 m resampling allocate 151 GiB), widths over :data:`MAX_WIDTH`
+  (50 m: an FS track is 3-6 m wide, a race circuit 12-20 m; 1 500 m means millimetres);
+- the line: shorter than :data:`MIN_LENGTH` (10 m; a line in kilometres) or longer than
+  :data:`MAX_LENGTH` (50 km; an FS lap is about 1 km, the Nordschleife 20.8 km: a line in
+  millimetres); a centreline CSV turning by more than :data:`MAX_TURN` (60 deg) at one point
+  between two steps over :data:`COARSE_STEP` (too coarse: a polygon, not a sampled curve; a 4.5 m
+  hairpin at 1 m spacing turns 13 deg per point); a cone map whose one cone line closes and the
+  other does not (auto-detection only);
+- the smoothed line: it crosses itself (a bow-tie; segment intersection test, O(n) with a grid),
+  or the curvilinear coordinates fold: ``1 - n kappa`` (the ratio of the arc length at lateral
+  offset ``n`` to the centreline's, Frenet frame, seed thesis §3 / course notes on the spatial
+  transformation ``dt/ds = (1 - n kappa) / (v cos xi)``) must stay >= :data:`MIN_FOLD` over the
+  whole width ``-w_right <= n <= w_left``.  The car's CG is bounded to ``w - half width`` and its
+  body reaches ``w``, so checking the full width covers the car of any width.
 """
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from mintime.errors import InputError
-from tracks.geometry import catmull_rom, distance_near_index, nearest_on_polyline, vertex_params
+from tracks.geometry import (catmull_rom, distance_near_index, nearest_on_polyline, self_crossing,
+                             vertex_params)
 from tracks.reference import ReferenceLine
 from tracks.smoothing import SmoothedLine, smooth_centreline
 
@@ -49,6 +72,14 @@ DUPLICATE_TOL = 1e-6      # [m] consecutive points closer than this make a zero-
 CLOSE_FACTOR = 2.0        # closed if the end gap is <= CLOSE_FACTOR * mean spacing
 CONE_DENSIFY = 0.5        # [m] sampling step of the spline through the cones
 SEARCH_WINDOW = 25.0      # [m] half window of the raw-to-smoothed distance search
+MAX_BYTES = 50_000_000    # a 50 km line at 0.1 m spacing is ~20 MB of CSV
+MAX_COORD = 1e8           # [m] |x|, |y| beyond any map projection (UTM northing < 1e7 m)
+MAX_WIDTH = 50.0          # [m] track width either side; FS 3-6 m, race circuits 12-20 m in total
+MIN_LENGTH = 10.0         # [m] shortest line (the FS acceleration run alone is 75 m)
+MAX_LENGTH = 50_000.0     # [m] longest line (the Nordschleife is 20.8 km)
+MAX_TURN = np.radians(60.0)   # [rad] largest change of direction at one centreline point
+COARSE_STEP = 0.5         # [m] steps shorter than this are measurement noise, not coarseness
+MIN_FOLD = 0.1            # [-] smallest 1 - n kappa over the width (inner limit radius >= 10 %)
 _SPLIT = re.compile(r"[,;\s]+")
 _COLUMNS = ("x", "y", "w_left", "w_right")
 
@@ -56,6 +87,45 @@ _COLUMNS = ("x", "y", "w_left", "w_right")
 def _fail(path: Path, problem: str) -> InputError:
     """InputError naming the file, the problem and (in ``problem``) the fix."""
     return InputError(f"track file '{path}': {problem}")
+
+
+def read_text_file(path: Path, where: str, hint: str, max_bytes: int = MAX_BYTES) -> str:
+    """The text of a UTF-8 input file (a BOM dropped); InputError ``where: ...`` otherwise.
+
+    Refused: a missing path, a directory, a pipe or device (reading would block), a path the
+    system refuses (too long, a NUL character, no permission), a file over ``max_bytes``, a
+    binary file (a NUL byte) and text that is not UTF-8.  ``hint`` says what the file should be.
+    """
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(f"{where}: file not found; check the path (relative paths start from "
+                         f"the working directory {Path.cwd()})") from None
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc)
+        raise InputError(f"{where}: cannot be opened ({reason}); give the path of {hint}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(f"{where}: is a directory; give the path of {hint}")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(f"{where}: not a regular file (a pipe, socket or device); give {hint}")
+    if info.st_size > max_bytes:
+        raise InputError(f"{where}: {info.st_size / 1e6:.0f} MB is larger than any such file "
+                         f"(limit {max_bytes / 1e6:g} MB); give {hint}")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputError(f"{where}: cannot be read ({exc.strerror or exc}); check its "
+                         "permissions") from None
+    if b"\0" in data:
+        raise InputError(f"{where}: is a binary file (NUL byte at offset {data.index(0)}); "
+                         f"give {hint}")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{where}: line {line} is not UTF-8 text (byte {exc.start}); save the "
+                         "file as UTF-8") from None
 
 
 # ---------------------------------------------------------------------------------------- CSV
@@ -130,6 +200,14 @@ def _csv_values(path: Path, numbers: list[int], rows: list[list[str]],
                               "every field must be a number in metres") from None
         if not np.all(np.isfinite(values[i])):
             raise _fail(path, f"line {number}: entry is not a finite number; give every value in metres")
+        if np.max(np.abs(values[i, :2])) > MAX_COORD:
+            raise _fail(path, f"line {number}: |x| or |y| = {np.max(np.abs(values[i, :2])):.3g} m is "
+                              f"beyond {MAX_COORD:g} m; give coordinates in metres (subtract a "
+                              "local origin)")
+        if max(values[i, 2], values[i, 3]) > MAX_WIDTH:
+            raise _fail(path, f"line {number}: a track width of {max(values[i, 2], values[i, 3]):.4g} m "
+                              f"is over {MAX_WIDTH:g} m, wider than any track; give widths in "
+                              "metres (likely the file is in millimetres)")
         if values[i, 2] <= 0.0 or values[i, 3] <= 0.0:
             raise _fail(path, f"line {number}: track widths must be > 0 (w_left = {values[i, 2]:g} m, "
                               f"w_right = {values[i, 3]:g} m); give the distances from the centreline "
@@ -139,7 +217,8 @@ def _csv_values(path: Path, numbers: list[int], rows: list[list[str]],
 
 def _read_csv(path: Path) -> tuple[np.ndarray, list[str]]:
     """Raw centreline ``(n, 4)`` (x, y, w_left, w_right) and a label of every point for messages."""
-    numbers, rows, order = _csv_rows(path, path.read_text(encoding="utf-8", errors="replace"))
+    text = read_text_file(path, f"track file '{path}'", "a .csv centreline x, y, w_left, w_right")
+    numbers, rows, order = _csv_rows(path, text)
     values = _csv_values(path, numbers, rows, order)
     return values, [f"line {n}" for n in numbers]
 
@@ -147,8 +226,12 @@ def _read_csv(path: Path) -> tuple[np.ndarray, list[str]]:
 # ---------------------------------------------------------------------------------------- YAML
 def _read_yaml_document(path: Path) -> dict:
     """Parsed YAML mapping with the two cone lists (InputError on syntax or missing keys)."""
+    text = read_text_file(path, f"track file '{path}'", "a .yaml cone map (cones_left, cones_right)")
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8", errors="replace"))
+        data = yaml.safe_load(text)
+    except RecursionError:
+        raise _fail(path, "YAML nested too deeply to read; a cone map is two flat lists "
+                          "'cones_left', 'cones_right' of [x, y]") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -160,6 +243,12 @@ def _read_yaml_document(path: Path) -> dict:
     return data
 
 
+def _short(value: object, limit: int = 60) -> str:
+    """``repr`` of a value cut to ``limit`` characters for messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _cone_array(path: Path, data: dict, key: str) -> np.ndarray:
     """``(n, 2)`` cone positions of one list (InputError names the entry)."""
     cones = data[key]
@@ -169,11 +258,15 @@ def _cone_array(path: Path, data: dict, key: str) -> np.ndarray:
     for i, cone in enumerate(cones):
         try:
             out[i] = [float(cone[0]), float(cone[1])]
-        except (TypeError, ValueError, IndexError, KeyError):
-            raise _fail(path, f"{key}[{i}] = {cone!r} is not a numeric [x, y] pair; give each cone "
-                              "as [x, y] in metres") from None
+        except (TypeError, ValueError, IndexError, KeyError, OverflowError):
+            raise _fail(path, f"{key}[{i}] = {_short(cone)} is not a numeric [x, y] pair; give each "
+                              "cone as [x, y] in metres") from None
         if not np.all(np.isfinite(out[i])):
-            raise _fail(path, f"{key}[{i}] = {cone!r} is not finite; give each cone as [x, y] in metres")
+            raise _fail(path, f"{key}[{i}] = {_short(cone)} is not finite; give each cone as [x, y] "
+                              "in metres")
+        if np.max(np.abs(out[i])) > MAX_COORD:
+            raise _fail(path, f"{key}[{i}]: |x| or |y| = {np.max(np.abs(out[i])):.3g} m is beyond "
+                              f"{MAX_COORD:g} m; give cone positions in metres (subtract a local origin)")
     return out
 
 
@@ -230,6 +323,34 @@ def _is_closed(points: np.ndarray, repeated: bool, closed: bool | None) -> bool:
     return bool(np.hypot(*(points[-1, :2] - points[0, :2])) <= CLOSE_FACTOR * steps.mean())
 
 
+def _check_length(path: Path, points: np.ndarray, closed: bool, what: str) -> None:
+    """InputError for a line shorter than MIN_LENGTH or longer than MAX_LENGTH (a unit slip)."""
+    length = float(vertex_params(points[:, :2], closed)[-1])
+    if length < MIN_LENGTH:
+        raise _fail(path, f"{what} is {length:.3g} m long, shorter than {MIN_LENGTH:g} m: too short "
+                          "for a track; give coordinates in metres (likely the file is in km) or "
+                          "the whole line")
+    if length > MAX_LENGTH:
+        raise _fail(path, f"{what} is {length:.4g} m long, longer than {MAX_LENGTH / 1e3:g} km: give "
+                          "coordinates in metres (likely the file is in millimetres)")
+
+
+def _check_turns(path: Path, points: np.ndarray, labels: list[str], closed: bool) -> None:
+    """InputError where the centreline turns by more than MAX_TURN at one point (too coarse)."""
+    xy = np.vstack([points[-1:, :2], points[:, :2], points[:1, :2]]) if closed else points[:, :2]
+    step = np.diff(xy, axis=0)
+    length = np.hypot(*step.T)
+    turn = np.abs(np.angle(np.exp(1j * (np.arctan2(step[1:, 1], step[1:, 0])
+                                        - np.arctan2(step[:-1, 1], step[:-1, 0])))))
+    bad = np.flatnonzero((turn > MAX_TURN) & (length[1:] > COARSE_STEP) & (length[:-1] > COARSE_STEP))
+    if bad.size:
+        i = int(bad[0]) if closed else int(bad[0]) + 1      # index of the vertex
+        raise _fail(path, f"centreline too coarse at {labels[i]} (x = {points[i, 0]:.6g} m, y = "
+                          f"{points[i, 1]:.6g} m): it turns by {np.degrees(turn[bad[0]]):.0f} deg at one "
+                          f"point (at most {np.degrees(MAX_TURN):.0f}); give points along the curve, "
+                          "about 1 m apart in corners")
+
+
 def _prepare(path: Path, points: np.ndarray, labels: list[str], what: str,
              closed: bool | None) -> tuple[np.ndarray, bool]:
     """Validated points (closing repeat removed when closed) and the closed flag."""
@@ -237,7 +358,49 @@ def _prepare(path: Path, points: np.ndarray, labels: list[str], what: str,
     is_closed = _is_closed(trimmed, repeated, closed)
     points = trimmed if (repeated and is_closed) else points
     _check_points(path, points, labels, what)
+    _check_length(path, points, is_closed, what)
     return points, is_closed
+
+
+def _check_mixed_closure(path: Path, sides: list, flags: list[bool]) -> None:
+    """InputError when one cone line closes (auto-detected) and the other does not."""
+    if all(flags) or not any(flags):
+        return
+    gaps = {key: float(np.hypot(*(cones[-1] - cones[0]))) for key, cones, _ in sides}
+    shut = [key for (key, _, _), flag in zip(sides, flags) if flag]
+    other = [key for (key, _, _), flag in zip(sides, flags) if not flag]
+    raise _fail(path, f"'{shut[0]}' closes (first and last cone {gaps[shut[0]]:.2f} m apart) but "
+                      f"'{other[0]}' does not ({gaps[other[0]]:.2f} m apart): a track is a closed "
+                      "circuit or an open line; add or remove the closing cones of one side")
+
+
+def _where(line: SmoothedLine, i: int) -> str:
+    """``s = .. m (x = .., y = ..)`` of node ``i`` for messages."""
+    return f"s = {line.s[i]:.1f} m (x = {line.x[i]:.6g} m, y = {line.y[i]:.6g} m)"
+
+
+def _check_crossing(path: Path, line: SmoothedLine, closed: bool) -> None:
+    """InputError if the smoothed line crosses itself (a bow-tie)."""
+    hit = self_crossing(np.column_stack([line.x, line.y]), closed)
+    if hit is not None:
+        i, j = hit
+        raise _fail(path, f"the line crosses itself: near {_where(line, i)} and again near "
+                          f"s = {line.s[j % line.s.size]:.1f} m; a track may not cross itself (a figure "
+                          "of eight is two lines): check the point order")
+
+
+def _check_fold(path: Path, ref: ReferenceLine) -> None:
+    """InputError where 1 - n kappa < MIN_FOLD over the width (the coordinates fold)."""
+    factor, i = ref.fold_factor()
+    if factor >= MIN_FOLD:
+        return
+    side, width = ("left", ref.w_left[i]) if ref.kappa[i] > 0 else ("right", ref.w_right[i])
+    raise _fail(path, f"the line curves too tightly for its width at s = {ref.s[i]:.1f} m (x = "
+                      f"{ref.x[i]:.6g} m, y = {ref.y[i]:.6g} m): radius {1 / abs(ref.kappa[i]):.3g} m "
+                      f"with the {side} limit {width:.3g} m away on the inside, so 1 - n kappa = "
+                      f"{factor:.2f} (must be >= {MIN_FOLD:g}: the curvilinear coordinates fold); "
+                      "put the centreline nearer the middle of the track there, give more points "
+                      "along the corner, or narrow the width")
 
 
 # ---------------------------------------------------------------------------------------- assembly
@@ -287,18 +450,23 @@ def _check_widths(path: Path, line: SmoothedLine) -> None:
                           "check the points there or give wider limits")
 
 
-def _reference(name: str, line: SmoothedLine, closed: bool, w_left: np.ndarray,
+def _reference(path: Path, name: str, line: SmoothedLine, closed: bool, w_left: np.ndarray,
                w_right: np.ndarray, deviation: float) -> ReferenceLine:
-    return ReferenceLine(name, line.s, line.x, line.y, line.psi, line.kappa, w_left, w_right,
-                         closed, line.length, smoothing_deviation=deviation)
+    """The ReferenceLine, refused where its curvilinear coordinates fold."""
+    ref = ReferenceLine(name, line.s, line.x, line.y, line.psi, line.kappa, w_left, w_right,
+                        closed, line.length, smoothing_deviation=deviation)
+    _check_fold(path, ref)
+    return ref
 
 
 def _load_csv(path: Path, closed: bool | None, name: str) -> ReferenceLine:
     values, labels = _read_csv(path)
     values, is_closed = _prepare(path, values, labels, "centreline", closed)
+    _check_turns(path, values, labels, is_closed)
     line = smooth_centreline(*values.T, closed=is_closed)
+    _check_crossing(path, line, is_closed)
     _check_widths(path, line)
-    return _reference(name, line, is_closed, line.w_left, line.w_right,
+    return _reference(path, name, line, is_closed, line.w_left, line.w_right,
                       _deviation(values[:, :2], line, is_closed))
 
 
@@ -310,12 +478,14 @@ def _load_yaml(path: Path, closed: bool | None, name: str) -> ReferenceLine:
         sides.append((key, cones, [f"{key}[{i}]" for i in range(cones.shape[0])]))
     if closed is None:   # auto-detect on both cone lines
         flags = [_prepare(path, cones, labels, key, None)[1] for key, cones, labels in sides]
+        _check_mixed_closure(path, sides, flags)
         closed = all(flags)
     (left, _), (right, _) = (_prepare(path, c, lab, k, closed) for k, c, lab in sides)
     mid, half = _cone_centreline(left, right, closed)
     line = smooth_centreline(mid[:, 0], mid[:, 1], half, half, closed=closed)
+    _check_crossing(path, line, closed)
     w_left, w_right = _boundary_widths(path, line, left, right, closed)
-    return _reference(name, line, closed, w_left, w_right, _deviation(mid, line, closed))
+    return _reference(path, name, line, closed, w_left, w_right, _deviation(mid, line, closed))
 
 
 def load_track(path: str | Path, closed: bool | None = None, name: str | None = None) -> ReferenceLine:
@@ -342,12 +512,11 @@ def load_track(path: str | Path, closed: bool | None = None, name: str | None = 
     ------
     InputError
         Missing file, unknown extension, unreadable content, fewer than 4 points, non-numeric
-        entries, non-positive widths, missing YAML keys or duplicate consecutive points.
+        entries, non-positive widths, missing YAML keys, duplicate consecutive points, and every
+        check listed in the module notes (scale, length, coarseness, mixed closure, crossing,
+        folding coordinates).
     """
     path = Path(path)
-    if not path.is_file():
-        raise _fail(path, "file not found; check the path (relative paths start from the working "
-                          f"directory {Path.cwd()})")
     suffix = path.suffix.lower()
     label = name if name is not None else path.stem
     if suffix in CSV_EXTENSIONS:

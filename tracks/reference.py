@@ -300,6 +300,18 @@ class ReferenceLine:
         n = np.asarray(n, dtype=float)
         return x - n * np.sin(psi), y + n * np.cos(psi)
 
+    def fold_factor(self) -> tuple[float, int]:
+        """Smallest ``1 - n kappa`` over the whole width at the nodes, and the node where it is.
+
+        ``1 - n kappa`` is the ratio of the arc length at lateral offset ``n`` to the line's own
+        (Frenet frame; the spatial transformation ``dt/ds = (1 - n kappa) / (v cos xi)``, seed
+        thesis §3): the curvilinear coordinates fold where it is <= 0.  ``n`` runs over
+        ``[-w_right, w_left]``; the factor is linear in ``n``, so its ends suffice.
+        """
+        factor = np.minimum(1.0 - self.w_left * self.kappa, 1.0 + self.w_right * self.kappa)
+        worst = int(np.argmin(factor))
+        return float(factor[worst]), worst
+
     def boundaries(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Track limits at the nodes: ``x_left, y_left, x_right, y_right`` [m]."""
         x_left, y_left = self.to_xy(self.s, self.w_left)
