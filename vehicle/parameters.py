@@ -114,15 +114,19 @@ class VehicleSpec:
     def with_values(self, **changes: Any) -> "VehicleSpec":
         """A copy with some values changed, validated like the file; values derived from others
         (link stiffnesses from materials, roll centres from hardpoints, ...) are derived again
-        unless given."""
+        unless given.
+
+        Programmatic overrides (tests, synthetic logs, candidate studies) may leave the hard
+        plausibility range -- a 10 MW motor stands for 'no power limit' -- within the declared
+        ``lo``/``hi``; such a value is recorded in :attr:`warnings` as not a real car."""
         raw = dict(self.raw or self.values)
         warnings = list(self.warnings)
         for k, v in changes.items():
             if k not in self.params:
                 raise InputError(f"vehicle has no parameter {k!r}{_suggest(k, self.params)}")
-            raw[k] = _check_value(self.params[k], v, "override")
+            raw[k] = _check_value(self.params[k], v, "override", hard=False)
             warnings = [w for w in warnings if not w.startswith(f"{self.params[k].key} = ")]
-            warnings += _soft_warnings(self.params[k], raw[k])
+            warnings += _soft_warnings(self.params[k], raw[k], implausible=True)
         values = dict(raw)
         check_consistency(values, "override")
         for check in self.checks:
@@ -156,10 +160,11 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _check_value(p: Param, value: Any, where: str) -> Any:
+def _check_value(p: Param, value: Any, where: str, hard: bool = True) -> Any:
     """Return ``value`` converted to ``p.kind`` or raise InputError saying what is allowed.
 
-    Numbers must also lie inside their hard plausibility range (``vehicle/ranges.py``).
+    Numbers must also lie inside their hard plausibility range (``vehicle/ranges.py``) unless
+    ``hard`` is False (then only the declared ``lo``/``hi`` hold).
     """
     bad = f"{where}: {p.key} = {_short(value)} is not allowed ({p.doc}); it must be {p.allowed()}"
     if p.kind is bool:
@@ -172,7 +177,8 @@ def _check_value(p: Param, value: Any, where: str) -> Any:
         point = [_number(v) for v in value]
         if any(v is None for v in point):
             raise InputError(bad)
-        _check_hard(p, point, where)
+        if hard:
+            _check_hard(p, point, where)
         return point
     if p.kind is str:
         if not isinstance(value, str) or (p.choices and value not in p.choices):
@@ -185,7 +191,8 @@ def _check_value(p: Param, value: Any, where: str) -> Any:
         raise InputError(bad)
     if p.hi is not None and (number > p.hi or (p.hi_open and number == p.hi)):
         raise InputError(bad)
-    _check_hard(p, [number], where)
+    if hard:
+        _check_hard(p, [number], where)
     return number
 
 
@@ -203,13 +210,18 @@ def _check_hard(p: Param, numbers: list[float], where: str) -> None:
                              f"({rng.source}); give {p.doc} in SI units")
 
 
-def _soft_warnings(p: Param, value: Any) -> list[str]:
-    """The warning for a value outside its soft range (none inside or without a range)."""
+def _soft_warnings(p: Param, value: Any, implausible: bool = False) -> list[str]:
+    """The warning for a value outside its soft range (none inside or without a range); with
+    ``implausible``, a value outside the hard range too (an override: no FS car)."""
     rng = range_of(p.name, p.kind)
     if rng is None or value is None or p.kind not in (float, list):
         return []
     numbers = value if p.kind is list else [value]
-    lo, hi = rng.soft
+    (lo, hi), (hard_lo, hard_hi) = rng.soft, rng.hard
+    if implausible and not all(hard_lo <= v <= hard_hi for v in numbers):
+        return [f"{p.key} = {_short(value)} {p.unit} is outside the range {hard_lo:g} .. "
+                f"{hard_hi:g} {p.unit} of any Formula Student car ({rng.source}): not a real "
+                f"car (set by an override)"]
     if all(lo <= v <= hi for v in numbers):
         return []
     return [f"{p.key} = {_short(value)} {p.unit} is outside the usual range {lo:g} .. {hi:g} "
