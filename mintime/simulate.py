@@ -59,29 +59,86 @@ def _column(header: list[str], name: str, path: str) -> tuple[int, float]:
                      f"'{name} [{'|'.join(UNIT_FACTORS[name])}]' or the _deg/_pct/_kg variants")
 
 
+MAX_SPAN = 300.0  # [s] longest replay: a skid-pad run is ~25 s; 1e9 s would need 1.5 TiB
+MAX_BYTES = 50_000_000   # an inputs CSV at 1 kHz for MAX_SPAN is ~10 MB
+TIME_UNITS = {"t": 1.0, "t [s]": 1.0, "t [ms]": 1e-3}
+LIMITS = {"delta_sw": (4 * np.pi, "rad", "two turns of the steering wheel; likely degrees: "
+                       "use 'delta_sw_deg [deg]'"),
+          "throttle": (1.5, "-", "a fraction 0..1; likely %: use 'throttle_pct [%]'"),
+          "f_brake_pedal": (5000.0, "N", "5 kN, more than a driver can push; likely another "
+                            "unit: give N or 'f_brake_pedal_kg [kg]'")}
+INPUTS_HINT = ("a CSV with a header row 't [s]', 'delta_sw [rad]', 'throttle [-]', "
+               "'f_brake_pedal [N]'")
+
+
+def _rows(path: str, lines: list[tuple[int, str]], width: int) -> np.ndarray:
+    """``(n, width)`` numbers of the data lines; InputError naming the line."""
+    data = np.empty((len(lines), width))
+    for k, (number, line) in enumerate(lines):
+        cells = line.split(",")
+        if len(cells) != width:
+            raise InputError(f"inputs file '{path}' line {number}: {len(cells)} cells, the header "
+                             f"has {width}; fix or remove the line")
+        try:
+            data[k] = [float(c) for c in cells]
+        except ValueError:
+            raise InputError(f"inputs file '{path}' line {number}: non-numeric cell in "
+                             f"{line[:60]!r}; every cell must be a number") from None
+        if not np.all(np.isfinite(data[k])):
+            raise InputError(f"inputs file '{path}' line {number}: a cell is not a finite number "
+                             "(nan, inf or too large); give every value as a number")
+    return data
+
+
+def _time(path: str, t: np.ndarray) -> np.ndarray:
+    """Times from 0 [s]; InputError unless strictly increasing within :data:`MAX_SPAN`."""
+    if np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise InputError(f"inputs file '{path}': times must increase strictly (row {i + 2}: "
+                         f"{t[i + 1]:g} after {t[i]:g})")
+    span = float(t[-1] - t[0])
+    if span > MAX_SPAN:
+        step = float(np.median(np.diff(t)))
+        likely = (f"; its median step is {step:g}, likely the times are in milliseconds: name "
+                  "the column 't [ms]' or give seconds") if step >= 1.0 else ""
+        raise InputError(f"inputs file '{path}': the times span {span:.6g} s, more than the "
+                         f"{MAX_SPAN:g} s a replay may last{likely}")
+    return t - t[0]
+
+
 def read_inputs(path: str) -> DriverInputs:
-    """Driver inputs from a CSV (see the module docstring); InputError naming what is wrong."""
-    try:
-        with open(path) as fh:
-            header = fh.readline().strip().split(",")
-        data = np.genfromtxt(path, delimiter=",", skip_header=1, ndmin=2)
-    except OSError:
-        raise InputError(f"inputs file '{path}' cannot be read; give a CSV with a header "
-                         "row 't [s]', 'delta_sw [rad]', 'throttle [-]', 'f_brake_pedal [N]'") from None
-    ti = next((i for i, c in enumerate(header) if c.strip() in ("t [s]", "t")), None)
+    """Driver inputs from a CSV (see the module docstring); InputError naming what is wrong.
+
+    Refused besides a file that cannot be read as text (:func:`tracks.loaders.read_text_file`):
+    a missing time column, rows of another length than the header, non-numeric or non-finite
+    cells, times not strictly increasing or spanning more than :data:`MAX_SPAN` (a column in
+    milliseconds is named as such), inputs beyond :data:`LIMITS` (with the likely unit).
+    """
+    from tracks.loaders import read_text_file
+
+    text = read_text_file(path, f"inputs file '{path}' cannot be read", INPUTS_HINT, MAX_BYTES)
+    lines = [(n, line.strip()) for n, line in enumerate(text.splitlines(), start=1) if line.strip()]
+    if not lines:
+        raise InputError(f"inputs file '{path}' is empty; give {INPUTS_HINT}")
+    header = lines[0][1].split(",")
+    ti = next((i for i, c in enumerate(header) if " ".join(c.split()) in TIME_UNITS), None)
     if ti is None:
-        raise InputError(f"inputs file '{path}' has no time column 't [s]'")
-    if data.shape[0] < 2 or not np.all(np.isfinite(data)):
+        raise InputError(f"inputs file '{path}' has no time column 't [s]' (or 't [ms]')")
+    columns = {name: _column(header, name, path) for name in INPUTS}
+    if len(lines) < 3:
         raise InputError(f"inputs file '{path}' needs at least two rows of numbers and no "
                          "empty or non-numeric cells")
-    t = data[:, ti]
-    if np.any(np.diff(t) <= 0):
-        raise InputError(f"inputs file '{path}': times must increase strictly")
+    data = _rows(path, lines[1:], len(header))
+    t = _time(path, data[:, ti] * TIME_UNITS[" ".join(header[ti].split())])
     values = {}
-    for name in INPUTS:
-        i, factor = _column(header, name, path)
+    for name, (i, factor) in columns.items():
         values[name] = data[:, i] * factor
-    return DriverInputs(t - t[0], values)
+        limit, unit, why = LIMITS[name]
+        worst = float(np.max(np.abs(values[name])))
+        if worst > limit:
+            raise InputError(f"inputs file '{path}': {name} reaches {worst:.4g} {unit}, beyond "
+                             f"{limit:.4g} {unit} ({why})")
+    return DriverInputs(t, values)
 
 
 def run_inputs(model: Model, inputs: DriverInputs, x0: dict[str, float], p: np.ndarray,

@@ -8,6 +8,7 @@ own tolerance.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,9 @@ import pytest
 
 from mintime.errors import InputError
 from tracks import Event, ReferenceLine, TimedSegment, acceleration, get_event, load_track, skidpad
+from tracks import loaders
+from tracks.geometry import self_crossing
+from tracks.reference import Segment
 from tracks.smoothing import whittaker
 
 FSG = Path("/work/shared/data/tracks/fssim/FSG.yaml")
@@ -350,3 +354,155 @@ def test_error_yaml_swapped_sides(tmp_path: Path) -> None:
     text = yaml.safe_dump({"cones_left": right.tolist(), "cones_right": left.tolist()})
     with pytest.raises(InputError, match="'cones_left' lie on the wrong side"):
         load_track(_write(tmp_path / "swapped.yaml", text))
+
+
+# ------------------------------------------------------------------ issue 11: refused tracks
+def _write_xy(path: Path, x: np.ndarray, y: np.ndarray, w_left: float = 1.5,
+              w_right: float = 1.5) -> Path:
+    rows = [f"{float(a)!r},{float(b)!r},{w_left!r},{w_right!r}" for a, b in zip(x, y)]
+    path.write_text("x,y,w_left,w_right\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_fold_factor_is_one_minus_n_kappa_of_an_arc() -> None:
+    """On an analytic arc of radius 10 m with 3 m to the inside (left) and 1 m outside,
+    min(1 - w_left kappa, 1 + w_right kappa) = 1 - 3/10 = 0.7 exactly (closed form, round-off)."""
+    line = ReferenceLine.from_segments("arc", [Segment(20.0, 0.1, 3.0, 1.0)])
+    factor, _ = line.fold_factor()
+    assert factor == pytest.approx(0.7, abs=1e-12)
+    right = ReferenceLine.from_segments("arc", [Segment(20.0, -0.1, 1.0, 4.0)])
+    assert right.fold_factor()[0] == pytest.approx(0.6, abs=1e-12)
+
+
+@pytest.mark.parametrize("inside, ok", [(16.0, True), (19.0, False)])
+def test_fold_limit_on_a_circle(tmp_path: Path, inside: float, ok: bool) -> None:
+    """A 20 m circle, counter-clockwise: 1 - w_left / R is 0.2 with 16 m to the inside (loaded)
+    and 0.05 with 19 m (refused, < MIN_FOLD 0.1).  The smoothing keeps a 20 m radius within
+    1 % (module notes), far from moving either case across 0.1."""
+    th = np.linspace(0.0, 2 * math.pi, 300, endpoint=False)
+    path = _write_xy(tmp_path / "c.csv", 20 * np.cos(th), 20 * np.sin(th), inside, 1.5)
+    if ok:
+        assert load_track(path).fold_factor()[0] == pytest.approx(1 - inside / 20, abs=0.01)
+    else:
+        with pytest.raises(InputError, match=r"curves too tightly for its width at s = .* "
+                                             r"1 - n kappa = 0\.0\d \(must be >= 0\.1"):
+            load_track(path)
+
+
+def test_error_tight_hairpin(tmp_path: Path) -> None:
+    """A 2 m circle with 2.5 m to the inside folds (1 - 2.5/2 < 0): refused, naming s, x, y."""
+    th = np.linspace(0.0, 2 * math.pi, 60, endpoint=False)
+    with pytest.raises(InputError, match=r"at s = [\d.]+ m \(x = .* m, y = .* m\): radius"):
+        load_track(_write_xy(tmp_path / "h.csv", 2 * np.cos(th), 2 * np.sin(th), 2.5, 1.0))
+
+
+def test_error_bow_tie(tmp_path: Path) -> None:
+    """A figure-of-eight centreline (x = 40 sin t, y = 20 sin 2t) crosses itself at the origin."""
+    th = np.linspace(0.0, 2 * math.pi, 400, endpoint=False)
+    with pytest.raises(InputError, match=r"crosses itself: near s = [\d.]+ m \(x = .*\) and again"):
+        load_track(_write_xy(tmp_path / "b.csv", 40 * np.sin(th), 20 * np.sin(2 * th)))
+
+
+def test_error_coarse_four_points(tmp_path: Path) -> None:
+    """A 50 m square of four points turns 90 deg at each: too coarse, naming the line."""
+    with pytest.raises(InputError, match=r"too coarse at line 2 .* turns by 90 deg"):
+        load_track(_write_xy(tmp_path / "s.csv", [0, 50, 50, 0], [0, 0, 50, 50]))
+
+
+@pytest.mark.parametrize("scale, width, match", [
+    (1000.0, 1.5, r"longer than 50 km: .*millimetres"),
+    (1000.0, 1500.0, r"width of 1500 m is over 50 m.*millimetres"),
+    (1e-3, 0.0015, r"shorter than 10 m: .*in km"),
+    (1e300, 1.5, r"beyond 1e\+08 m"),
+])
+def test_error_absurd_scale(tmp_path: Path, scale: float, width: float, match: str) -> None:
+    """A 30 m circle given in mm, km or scaled to 1e300 m is refused with the likely unit
+    (before any resampling: 1e300 m once meant a 151 GiB allocation)."""
+    th = np.linspace(0.0, 2 * math.pi, 200, endpoint=False)
+    with pytest.raises(InputError, match=match):
+        load_track(_write_xy(tmp_path / "u.csv", 30 * scale * np.cos(th), 30 * scale * np.sin(th),
+                             width, width))
+
+
+def test_error_yaml_mixed_closure(tmp_path: Path) -> None:
+    """FSG with the last 8 right cones removed: the left line closes, the right does not."""
+    import yaml
+
+    data = yaml.safe_load(FSG.read_text())
+    data["cones_right"] = data["cones_right"][:-8]
+    path = _write(tmp_path / "m.yaml", yaml.safe_dump(data))
+    with pytest.raises(InputError, match=r"'cones_left' closes .* but 'cones_right' does not"):
+        load_track(path)
+
+
+def test_error_yaml_coordinates(tmp_path: Path) -> None:
+    """A cone at 1e9 m and a 400-digit integer (OverflowError in float) are input errors."""
+    with pytest.raises(InputError, match=r"cones_left\[0\]: \|x\| or \|y\| = 1e\+09 m"):
+        load_track(_write(tmp_path / "a.yaml", "cones_left: [[1.0e9, 0]]\ncones_right: [[0, 0]]\n"))
+    with pytest.raises(InputError, match=r"cones_left\[0\] = \[1000.*\.\.\. is not a numeric"):
+        load_track(_write(tmp_path / "b.yaml", "cones_left: [[1" + "0" * 400 + ", 0]]\n"
+                                               "cones_right: [[0, 0]]\n"))
+
+
+def test_error_yaml_nested_too_deeply(tmp_path: Path) -> None:
+    """1 200 nested lists exhaust the YAML composer's recursion (limit 1 000 frames)."""
+    with pytest.raises(InputError, match="nested too deeply"):
+        load_track(_write(tmp_path / "d.yaml", "cones_left: " + "[" * 1200 + "]" * 1200 + "\n"))
+
+
+def test_error_files_that_are_no_text(tmp_path: Path, monkeypatch) -> None:
+    """A directory, a pipe, a binary file, non-UTF-8 text, a file over the size limit and a
+    file the system refuses to open: one InputError each, naming the file."""
+    (tmp_path / "dir.csv").mkdir()
+    with pytest.raises(InputError, match=r"dir\.csv': is a directory"):
+        load_track(tmp_path / "dir.csv")
+    os.mkfifo(tmp_path / "pipe.csv")
+    with pytest.raises(InputError, match=r"not a regular file"):
+        load_track(tmp_path / "pipe.csv")
+    (tmp_path / "bin.csv").write_bytes(b"0,0,1,1\n\x00\x01\x02")
+    with pytest.raises(InputError, match=r"binary file \(NUL byte at offset 8\)"):
+        load_track(tmp_path / "bin.csv")
+    (tmp_path / "latin.csv").write_bytes(b"# caf\xe9\n0,0,1,1\n")
+    with pytest.raises(InputError, match=r"line 1 is not UTF-8"):
+        load_track(tmp_path / "latin.csv")
+    monkeypatch.setattr(loaders, "MAX_BYTES", 10)
+    with pytest.raises(InputError, match=r"larger than any such file"):
+        load_track(_write_circle(tmp_path / "big.csv"))
+    monkeypatch.undo()
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(loaders, "open", refuse, raising=False)
+    with pytest.raises(InputError, match=r"cannot be read \(Permission denied\)"):
+        load_track(_write_circle(tmp_path / "locked.csv"))
+
+
+def test_self_crossing_against_brute_force() -> None:
+    """The grid search finds a crossing exactly when the all-pairs orientation test does, on
+    random walks (seeded) with steps of 0.2 to 1 m; closed and open."""
+    rng = np.random.default_rng(3)
+
+    def brute(v: np.ndarray, closed: bool) -> bool:
+        a = v if closed else v[:-1]
+        u = (np.roll(v, -1, axis=0) if closed else v[1:]) - a
+        k = len(a)
+        i, j = np.triu_indices(k, 2)
+        keep = ~(closed & (i == 0) & (j == k - 1))
+        i, j = i[keep], j[keep]
+
+        def side(p, d, q):   # z of the cross product d x (q - p)
+            return d[:, 0] * (q[:, 1] - p[:, 1]) - d[:, 1] * (q[:, 0] - p[:, 0])
+        d1 = side(a[i], u[i], a[j]) * side(a[i], u[i], a[j] + u[j])
+        d2 = side(a[j], u[j], a[i]) * side(a[j], u[j], a[i] + u[i])
+        return bool(np.any((d1 < 0) & (d2 < 0)))
+    seen = set()
+    for _ in range(40):
+        n = int(rng.integers(5, 40))
+        heading = np.cumsum(rng.normal(0, 0.6, n))
+        step = rng.uniform(0.2, 1.0, n)
+        v = np.column_stack([np.cumsum(step * np.cos(heading)), np.cumsum(step * np.sin(heading))])
+        for closed in (False, True):
+            expected = brute(v, closed)
+            assert (self_crossing(v, closed) is not None) == expected
+            seen.add(expected)
+    assert seen == {True, False}        # both outcomes exercised

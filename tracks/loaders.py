@@ -89,13 +89,15 @@ def _fail(path: Path, problem: str) -> InputError:
     return InputError(f"track file '{path}': {problem}")
 
 
-def read_text_file(path: Path, where: str, hint: str, max_bytes: int = MAX_BYTES) -> str:
+def read_text_file(path: Path, where: str, hint: str, max_bytes: int | None = None) -> str:
     """The text of a UTF-8 input file (a BOM dropped); InputError ``where: ...`` otherwise.
 
     Refused: a missing path, a directory, a pipe or device (reading would block), a path the
-    system refuses (too long, a NUL character, no permission), a file over ``max_bytes``, a
-    binary file (a NUL byte) and text that is not UTF-8.  ``hint`` says what the file should be.
+    system refuses (too long, a NUL character, no permission), a file over ``max_bytes``
+    (default :data:`MAX_BYTES`), a binary file (a NUL byte) and text that is not UTF-8.
+    ``hint`` says what the file should be.
     """
+    max_bytes = MAX_BYTES if max_bytes is None else max_bytes
     try:
         info = os.stat(path)
     except FileNotFoundError:
