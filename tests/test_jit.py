@@ -1,5 +1,7 @@
 """The compiled-code cache: compiled Functions equal the interpreted ones, compile once."""
 
+import tempfile
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -34,3 +36,53 @@ def test_switched_off(monkeypatch):
     monkeypatch.setenv("MINTIME_JIT", "0")
     f = _function()
     assert jit.compiled(f) is f
+
+
+def _corrupt(library, how: str) -> None:
+    """Damage a cached library the ways issue 11 saw: cut in half, overwritten in the middle
+    (in place, same size), emptied, replaced by text; or its checksum file removed."""
+    data = library.read_bytes()
+    if how == "truncated":
+        library.write_bytes(data[: len(data) // 2])
+    elif how == "overwritten":
+        mid = len(data) // 2
+        library.write_bytes(data[:mid] + b"\xff" * 256 + data[mid + 256:])
+    elif how == "empty":
+        library.write_bytes(b"")
+    elif how == "text":
+        library.write_text("not a library\n")
+    elif how == "no checksum":
+        library.with_suffix(".sha256").unlink()
+
+
+@pytest.mark.skipif(not jit.enabled(), reason="no C compiler")
+@pytest.mark.parametrize("how", ["truncated", "overwritten", "empty", "text", "no checksum"])
+def test_damaged_library_is_rebuilt(tmp_path, monkeypatch, how):
+    """A library that no longer matches its checksum is compiled again before it is loaded:
+    the Function gives the interpreted values (1e-14) and the library matches its checksum
+    again.  The first library is built without being loaded (``_install`` of a fresh compile),
+    so this process never maps the damaged file (dlopen of a damaged file is a SIGBUS)."""
+    monkeypatch.setenv("MINTIME_CACHE", str(tmp_path))
+    f = _function()
+    target = tmp_path / (jit._key(f) + ".so")
+    with tempfile.TemporaryDirectory() as tmp:
+        proc, out = jit._start(f, tmp)
+        assert proc.wait() == 0
+        jit._install(out, target)
+    assert jit.verified(target)
+    _corrupt(target, how)
+    assert not jit.verified(target)
+    g = jit.compiled(_function())
+    assert g is not f and jit.verified(target)
+    x = np.array([0.3, -1.2, 0.5])
+    for a, b in zip(f(x), g(x)):
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-14, atol=1e-14)
+
+
+def test_empty_cache_variable_is_the_default(monkeypatch, tmp_path):
+    """MINTIME_CACHE='' means unset (XDG rule): the default cache, never the working directory."""
+    monkeypatch.setenv("MINTIME_CACHE", "")
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert jit.cache_dir() == tmp_path / ".cache" / "mintime"
+    monkeypatch.setenv("MINTIME_CACHE", str(tmp_path / "c"))
+    assert jit.cache_dir() == tmp_path / "c"
