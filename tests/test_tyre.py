@@ -459,3 +459,128 @@ def test_missing_scaling_section_means_unit_scaling(tmp_path):
         0.03, 0.05, 0.01, 650.0)
 
 
+
+
+# ------------------------------------------------- every bad .tir is an InputError (issue 11)
+@pytest.mark.parametrize("key, value, match", [
+    ("QDZ1", "nan", r"line 186: QDZ1 = nan is not a finite number"),
+    ("PDY1", "inf", r"line 134: PDY1 = inf is not a finite number"),
+    ("KPUMAX", "nan", r"line 75: KPUMAX = nan is not a finite number"),
+    ("FNOMIN", "0", r"line 66: FNOMIN = 0\.0 is outside 50 \.\. 20000 \(nominal load, a divisor"),
+    ("FNOMIN", "-700", r"line 66: FNOMIN = -700\.0 is outside 50"),
+    ("VERTICAL_STIFFNESS", "0", r"line 67: VERTICAL_STIFFNESS = 0\.0 is outside 10000"),
+    ("VERTICAL_STIFFNESS", "-1e5", r"line \d+: VERTICAL_STIFFNESS = -100000\.0 is outside"),
+    ("PDY1", "0", r"line 134: PDY1 = 0\.0 is outside 0\.1 \.\. 5 \(peak friction mu_y"),
+    ("PDY1", "-1.6", r"line \d+: PDY1 = -1\.6 is outside 0\.1 \.\. 5"),
+    ("PKY2", "0", r"line 143: PKY2 = 0\.0: its magnitude must be 0\.01 \.\. 100 \(.*a divisor"),
+    ("PKY1", "0", r"line 142: PKY1 = 0\.0: its magnitude must be"),
+    ("KPUMAX", "-0.5", r"line \d+: KPUMAX = -0\.5 is outside 0\.001 \.\. 2"),
+    ("UNLOADED_RADIUS", "1e30", r"line 49: UNLOADED_RADIUS = 1e\+30 is outside 0\.1 \.\. 1"),
+    ("LMUY", "0", r"line 88: LMUY = 0\.0 is outside 0\.001 \.\. 10"),
+    ("QBZ1", "1e30", r"line 177: QBZ1 = 1e\+30 is beyond ±10000"),
+    ("PCX1", "1e400", r"line 105: PCX1 = inf is not a finite number"),
+], ids=lambda v: v if isinstance(v, str) and len(v) < 20 else None)
+def test_error_non_physical_coefficient(tmp_path, key, value, match):
+    """Non-finite or non-physical coefficients (the issue's NaN QDZ1, FNOMIN <= 0, NaN KPUMAX,
+    PDY1 <= 0, zero divisors) name the file, the line and the coefficient, against the ranges of
+    vehicle/tyre.py COEFFICIENT_RANGES (Pacejka 2012 ch. 4)."""
+    path = _broken(tmp_path, rf"^{key}(\s*=\s*)\S+", rf"{key}\g<1>{value}")
+    with pytest.raises(InputError, match=r"tyre file '.*broken\.tir' " + match):
+        read_tir(path)
+
+
+def test_error_override_names_the_vehicle_file():
+    """A bad [tyres.overrides] value names the override, not a line of the .tir file."""
+    with pytest.raises(InputError, match=r"\(\[tyres\.overrides\] of the vehicle file\): LMUY = "
+                                         r"-1\.0 is outside"):
+        read_tir(SHIPPED, overrides={"LMUY": -1.0})
+
+
+def test_error_empty_slip_range(tmp_path):
+    path = _broken(tmp_path, r"^KPUMIN(\s*=\s*)\S+", r"KPUMIN\g<1>-0.3")
+    path.write_text(path.read_text().replace("KPUMAX                   = 0.3",
+                                             "KPUMAX                   = 0.0005"))
+    with pytest.raises(InputError, match=r"KPUMAX = 0\.0005 is outside 0\.001"):
+        read_tir(path)
+
+
+@pytest.mark.parametrize("pattern, replacement, match", [
+    (r"^(PDY1\s*=\s*1\.60.*)$", r"\1\nPDY1 = 1.2",
+     r"line 135: PDY1 is given again \(first on line 134, \[LATERAL_COEFFICIENTS\]\)"),
+    (r"^(QDZ1\s*=.*)$", r"\1\n[LATERAL_COEFFICIENTS]\nPDY1 = 1.2",
+     r"line 188: PDY1 is given again \(first on line 134"),
+    (r"^FNOMIN\s*=.*$", "FNOMIN =", r"line 66: FNOMIN has no value \(the line is cut"),
+    (r"^FNOMIN\s*=.*$", "FNOMIN = $ nominal load", r"line 66: FNOMIN has no value"),
+    (r"^FNOMIN\s*=.*$", "FNOM", r"line 66: cannot read 'FNOM'"),
+], ids=["duplicate", "duplicate in another section", "cut after =", "only a comment",
+        "cut in the key"])
+def test_error_duplicate_or_truncated_line(tmp_path, pattern, replacement, match):
+    """A coefficient given twice (the last used to win silently) and a line cut short (an
+    IndexError before) are InputErrors naming the line."""
+    path = _broken(tmp_path, pattern, replacement)
+    with pytest.raises(InputError, match=r"tyre file '.*broken\.tir' " + match):
+        read_tir(path)
+
+
+def test_error_truncated_file(tmp_path):
+    """The shipped file cut in the middle of its lateral section: a missing coefficient."""
+    text = SHIPPED.read_text()
+    path = tmp_path / "cut.tir"
+    path.write_text(text[:text.index("\nPKY1 ") + 1])
+    with pytest.raises(InputError, match=r"cut\.tir' has no required coefficient PKY1"):
+        read_tir(path)
+
+
+@pytest.mark.parametrize("content, match", [
+    (None, r"is a directory; give the path of a Magic Formula \.tir property file"),
+    (b"[MODEL]\0\0", r"is a binary file"),
+    (b"$ \xff\n", r"is not UTF-8 text \(byte 0xff at offset 2\)"),
+    (b"$" * 1_000_001, r"has 1000001 bytes, more than the 1000000 bytes"),
+], ids=["directory", "binary", "not utf-8", "huge"])
+def test_error_file_not_text(tmp_path, content, match):
+    path = tmp_path / "t.tir"
+    if content is None:
+        path.mkdir()
+    else:
+        path.write_bytes(content)
+    with pytest.raises(InputError, match=r"tyre file '.*t\.tir' " + match):
+        read_tir(path)
+
+
+def test_error_unreadable(tmp_path, monkeypatch):
+    """PermissionError (made by ``open``: the tests run as root) is an InputError."""
+    import vehicle.files
+
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(vehicle.files, "open", refuse, raising=False)
+    with pytest.raises(InputError, match=r"tyre file '.*' cannot be read \(Permission denied\)"):
+        read_tir(SHIPPED)
+
+
+def test_shipped_files_pass_every_range():
+    """Both shipped files pass the coefficient checks (read_tir runs them), and every
+    coefficient they hold that has a declared range is inside it (checked again here, apart
+    from read_tir, against the table)."""
+    from vehicle.tyre import COEFFICIENT_RANGES
+    for path in FILES:
+        tir = read_tir(path)
+        for key, (lo, hi, _) in COEFFICIENT_RANGES.items():
+            value = tir.get(key, None)
+            if value is not None:
+                assert lo <= value <= hi, (path.name, key)
+
+
+def test_derived_radius_out_of_range(tmp_path):
+    """A soft tyre under a large nominal load: UNLOADED_RADIUS - FNOMIN / VERTICAL_STIFFNESS =
+    0.2032 - 15000 / 1e5 = 0.053 m, inside the file's ranges but no FS loaded radius (hard range
+    of tyres.tyre_radius 0.05..0.6 m would just pass: make it 0.2032 - 19000/1e5 = 0.013 m)."""
+    from vehicle.model import load
+    from vehicle.parameters import DEFAULT_VEHICLE
+    tir = _broken(tmp_path, r"^FNOMIN(\s*=\s*)\S+", r"FNOMIN\g<1>19000.0")
+    car = DEFAULT_VEHICLE.read_text().replace('tyre_file = "fs_10in.tir"',
+                                              f'tyre_file = "{tir.as_posix()}"')
+    (tmp_path / "car.toml").write_text(car)
+    with pytest.raises(InputError, match=r"tyres\.tyre_radius = 0\.0132 m \(from tyre file "
+                                         r"'.*broken\.tir'\) is outside 0\.05 \.\. 0\.6 m"):
+        load(tmp_path / "car.toml")
