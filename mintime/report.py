@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import fcntl
 import json
 import os
@@ -318,11 +319,15 @@ def _first_existing(path: Path) -> Path:
         try:
             os.lstat(probe)
             return probe
-        except FileNotFoundError:
+        except OSError as exc:
+            if exc.errno not in (errno.ENOENT, errno.ENOTDIR, errno.ENAMETOOLONG):
+                reason = exc.strerror or str(exc)
+                raise InputError(f"--out '{_cut(path)}' is not a usable path ({reason}); give "
+                                 "a path of plain names") from None
             if probe.parent == probe:
                 return probe
             probe = probe.parent
-        except (OSError, ValueError) as exc:
+        except ValueError as exc:
             reason = getattr(exc, "strerror", None) or str(exc)
             raise InputError(f"--out '{_cut(path)}' is not a usable path ({reason}); give a "
                              "shorter path of plain names") from None
