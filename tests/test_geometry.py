@@ -70,3 +70,79 @@ def test_steering_and_mirror_symmetry(spec):
                                             abs=1e-12)
     assert out["delta_fr"] == pytest.approx(-fit.evaluate("steer", out["z_fr"], -out["x_rack"]),
                                             abs=1e-12)
+
+
+# ---------------------------------------------------- hardpoint validity checks (issue 11)
+from dataclasses import replace as _replace  # noqa: E402
+
+from mintime.errors import InputError  # noqa: E402
+from vehicle.kinematics import check_corner, default_corners, solve_pose  # noqa: E402
+
+_FRONT = default_corners()["front"]
+# a point on the line of the lower pivots A -> B, half of |B - A| beyond B: an exactly
+# degenerate lower wishbone triangle
+_ON_LOWER_AXIS = _FRONT.lower_front + 0.5 * (_FRONT.lower_front - _FRONT.lower_rear)
+
+
+def _corner(**points):
+    return _replace(_FRONT, **{k: np.array(v, dtype=float) for k, v in points.items()})
+
+
+def test_template_corners_are_valid():
+    """The TUM corners pass, and do assemble over the checked travel and rack (independently:
+    solve_pose at the extremes gives the asked travel)."""
+    for axle, c in default_corners().items():
+        check_corner(c, axle)
+        for travel in (-0.04, 0.04):
+            pose = solve_pose(c, travel, 0.045 if axle == "front" else 0.0)
+            assert pose.travel == travel
+
+
+@pytest.mark.parametrize("points, match", [
+    ({"upper_outer": _FRONT.lower_outer}, r"upper_outer \(z = -0\.088 m\) is not above "
+                                         r"lower_outer.*upright is not held"),
+    ({"tie_outer": _FRONT.tie_inner}, r"tie_inner and tie_outer coincide \(a tie rod of zero"),
+    ({"upper_outer": [-0.008, 0.544, -0.2]}, r"upper_outer \(z = -0\.2 m\) is not above"),
+    ({"lower_outer": [0.0, 0.1, -0.088]}, r"lower_outer \(y = 0\.1 m\) is not outboard of "
+                                          r"lower_front and lower_rear"),
+    ({"wheel_centre": [0.0, 0.1, 0.0]}, r"wheel_centre \(y = 0\.1 m\) is inside the chassis"),
+    ({"lower_outer": _ON_LOWER_AXIS},
+     r"lower_outer lies on the line of lower_front and lower_rear"),
+    ({"upper_front": _FRONT.upper_rear}, r"upper_front and upper_rear coincide"),
+    ({k: [0.0, 0.0, 0.0] for k in ("lower_front", "lower_rear", "lower_outer", "upper_front",
+                                   "upper_rear", "upper_outer", "tie_inner", "tie_outer")},
+     r"lower_front and lower_rear coincide"),
+    ({"push_outer": _FRONT.push_inner}, r"push_inner and push_outer coincide"),
+], ids=["coincident ball joints", "zero tie rod", "upper below lower", "outer inboard",
+        "wheel inside", "collinear wishbone", "coincident pivots", "all zero", "zero push rod"])
+def test_invalid_corner_names_the_points(points, match):
+    """Each of the issue's degenerate corners is refused naming the points."""
+    with pytest.raises(InputError, match=r"front is no valid double wishbone: .*" + match):
+        check_corner(_corner(**points), "front")
+
+
+def test_linkage_unsolvable_over_travel():
+    """Upper pivots 30 mm inboard of the ball joint: F can rise at most 30 mm, C must rise ~40
+    mm at full bump, so the spheres of eq. 28 miss (found by check_corner, with no static
+    problem)."""
+    bad = _corner(upper_front=[0.158, 0.514, 0.086], upper_rear=[-0.262, 0.514, 0.086])
+    with pytest.raises(InputError, match=r"front: the linkage cannot be assembled at wheel "
+                                         r"travel [-+]40 mm, rack \+0 mm .*spheres miss"):
+        check_corner(bad, "front")
+
+
+@pytest.mark.parametrize("kinematics", [False, True])
+def test_vehicle_file_hardpoints_checked_either_way(tmp_path, kinematics):
+    """A vehicle file whose front upper ball joint sits below the lower one is refused with
+    kinematics on and off (compliance uses the hardpoints too)."""
+    from vehicle.parameters import DEFAULT_VEHICLE
+    tir = DEFAULT_VEHICLE.with_name("fs_10in.tir")
+    text = DEFAULT_VEHICLE.read_text().replace('tyre_file = "fs_10in.tir"',
+                                               f'tyre_file = "{tir.as_posix()}"')
+    text = text.replace("upper_outer  = [-0.0080, 0.5440, 0.0860]",
+                        "upper_outer  = [-0.0080, 0.5440, -0.2000]", 1)
+    text = text.replace("kinematics = false", f"kinematics = {str(kinematics).lower()}", 1)
+    (tmp_path / "car.toml").write_text(text)
+    with pytest.raises(InputError, match=r"car\.toml': \[hardpoints\.front\] is no valid double "
+                                         r"wishbone: upper_outer \(z = -0\.2 m\) is not above"):
+        load(tmp_path / "car.toml")
