@@ -316,8 +316,10 @@ def check_corner(corner: CornerGeometry, where: str, travel_max: float = 0.04,
     triangles, ball joints outboard of their pivots, the upper ball joint above the lower, a tie
     rod of non-zero length outboard of its inner end, an upright held by three distinct
     non-collinear points, the wheel centre outboard of the chassis pivots.  Then the linkage
-    must assemble (the 3-point method, thesis eq. 28) at every wheel travel of +-``travel_max``
-    (5 points) and, for a front corner, rack +-``rack_max`` at each.
+    must assemble (the 3-point method, thesis eq. 28) at full bump and rebound,
+    +-``travel_max``, with the rack at 0 and, for a front corner, at +-``rack_max`` (the
+    extremes: the spheres of eq. 28 part first there; the design pose assembles by
+    construction).
 
     Parameters
     ----------
@@ -330,9 +332,9 @@ def check_corner(corner: CornerGeometry, where: str, travel_max: float = 0.04,
     if problems:
         raise InputError(f"{where} is no valid double wishbone: {'; '.join(problems)}; fix "
                          f"these hardpoints")
-    racks = (0.0, -rack_max, rack_max) if corner.axle == "front" else (0.0,)
+    racks = (0.0, -rack_max, rack_max) if corner.axle == "front" and rack_max > 0 else (0.0,)
     with np.errstate(all="raise"):
-        for travel in np.linspace(-travel_max, travel_max, 5):
+        for travel in (-travel_max, travel_max):
             for rack in racks:
                 try:
                     pose = solve_pose(corner, float(travel), rack)
