@@ -34,6 +34,7 @@ and range):
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Callable
 
@@ -42,7 +43,7 @@ import numpy as np
 
 from mintime.errors import InputError
 from ocp.model import Model
-from ocp.simulate import SimulationError, _quiet_stderr, add_planar_pose, consistent_algebraics
+from ocp.simulate import _quiet_stderr, add_planar_pose, consistent_algebraics
 from vehicle.context import suggest
 from vehicle.parameters import VehicleSpec
 
@@ -90,6 +91,7 @@ PARAMS: dict[str, dict[str, Option]] = {
 DRIVEN = tuple(PARAMS)
 RATE = 100.0            # Hz: driver and log samples
 SLIP_LIMIT = 0.2        # rad: side-slip at which the car has spun (the run ends)
+HOLD = 5                # samples per driver update (20 Hz)
 SETTLE = 1.0            # s: run before t = 0 from the rolling start, not logged
 
 
@@ -129,17 +131,23 @@ class ClosedLoop:
     p : array
         Its parameter vector.
     dt : float
-        Sample time of the driver and the log [s].
+        Sample time of the log [s].
+    hold : int
+        Samples per driver update: the driver acts at ``1 / (hold dt)`` (20 Hz by default, a
+        quick human driver's bandwidth is a few Hz) and each input's rate is held between
+        updates (one IDAS call per update: a restart of IDAS costs more than its steps).
     """
 
-    def __init__(self, model: Model, p: np.ndarray, dt: float = 1.0 / RATE):
+    def __init__(self, model: Model, p: np.ndarray, dt: float = 1.0 / RATE, hold: int = HOLD):
         self.model, self.sim, self.p, self.dt = model, add_planar_pose(model), np.asarray(p), dt
+        self.hold, self.dt_driver = hold, hold * dt
         sim = self.sim
         xs, zs = ca.SX.sym("x", len(sim.states)), ca.SX.sym("z", len(sim.algebraics))
         us, ps = ca.SX.sym("u", len(sim.controls)), ca.SX.sym("p", len(sim.parameters))
         dae = {"x": xs, "z": zs, "p": ca.vertcat(us, ps), "ode": sim.f(xs, us, zs, ps),
                "alg": sim.g(xs, us, zs, ps)}
-        self.step = ca.integrator("step", "idas", dae, 0.0, dt, {
+        grid = [dt * (i + 1) for i in range(hold)]
+        self.step = ca.integrator("step", "idas", dae, 0.0, grid, {
             "abstol": 1e-8, "reltol": 1e-8, "disable_internal_warnings": True})
         self.states = sim.names("states")
         self.rate_max = {c.name.removesuffix("_rate"): (c.lb, c.ub) for c in sim.controls}
@@ -165,8 +173,8 @@ class ClosedLoop:
                             else 0.0 for v in self.sim.algebraics])
         z = consistent_algebraics(self.sim, x, u, self.p, z_guess)
         X, Z, U, reason = [x], [z], [], None
-        for k in range(int(round((duration + settle) / self.dt))):
-            t = k * self.dt - settle
+        for k in range(int(np.ceil((duration + settle) / self.dt_driver - 1e-9))):
+            t = k * self.dt_driver - settle
             target = driver(t, dict(zip(self.states, x)))
             if isinstance(target, str):
                 reason = f"{target} at t = {t:.2f} s"
@@ -176,20 +184,24 @@ class ClosedLoop:
                 with _quiet_stderr():
                     res = self.step(x0=x, z0=z, p=np.concatenate([u, self.p]))
             except RuntimeError as exc:
-                reason = f"the integrator stopped at t = {t:.2f} s ({SimulationError.__name__}: " \
-                         f"{str(exc).strip().splitlines()[-1][:80]})"
+                status = re.search(r"IDA_[A-Z_]+", str(exc))
+                reason = f"the integrator stopped at t = {t:.2f} s (IDAS: " \
+                         f"{status.group(0) if status else 'failed'}; the car spun or a wheel " \
+                         "locked)"
                 break
-            x, z = np.array(res["xf"]).ravel(), np.array(res["zf"]).ravel()
-            X.append(x)
-            Z.append(z)
-            U.append(u)
+            xs, zs = np.array(res["xf"]), np.array(res["zf"])
+            X += list(xs.T)
+            Z += list(zs.T)
+            U += [u] * self.hold
+            x, z = xs[:, -1], zs[:, -1]
         U.append(U[-1] if U else u)
         ch = self._channels(np.array(X).T, np.array(Z).T, np.array(U).T)
-        keep = ch["t"] >= settle - 1e-9
+        keep = (ch["t"] >= settle - 1e-9) & (ch["t"] <= settle + duration + 1e-9)
         return {k: v[keep] - (settle if k == "t" else 0.0) for k, v in ch.items()}, reason
 
     def _rates(self, x: np.ndarray, target: dict[str, float]) -> np.ndarray:
-        """Control vector: the input rates reaching ``target`` in one sample, within limits."""
+        """Control vector: the input rates reaching ``target`` at the next driver update,
+        within the rate limits."""
         u = np.zeros(len(self.sim.controls))
         for i, c in enumerate(self.sim.controls):
             name = c.name.removesuffix("_rate")
@@ -198,7 +210,7 @@ class ClosedLoop:
             lo, hi = self.bounds[name]
             now = x[self.states.index(name)]
             goal = float(np.clip(target[name], lo, hi))
-            u[i] = float(np.clip((goal - now) / self.dt, c.lb, c.ub))
+            u[i] = float(np.clip((goal - now) / self.dt_driver, c.lb, c.ub))
         return u
 
     def _channels(self, X: np.ndarray, Z: np.ndarray, U: np.ndarray) -> dict[str, np.ndarray]:
@@ -218,7 +230,7 @@ class ClosedLoop:
 class SpeedLoop:
     """PI throttle loop holding ``v_ref(t)``: the throttle that gives the drive force
     ``m (k_p e + k_i int e)`` plus the feed-forward of the drag (gains from the car: the drive
-    force per unit throttle is ``T_max G eta / R``; closed-loop bandwidth about 1 rad/s)."""
+    force per unit throttle is ``T_max G eta / R``; closed-loop bandwidth about 4 rad/s)."""
 
     def __init__(self, spec: VehicleSpec, v_ref: Callable[[float], float], dt: float):
         self.spec, self.v_ref, self.dt, self.integral = spec, v_ref, dt, 0.0
@@ -230,7 +242,7 @@ class SpeedLoop:
         err = self.v_ref(t) - v
         self.integral = float(np.clip(self.integral + err * self.dt, -20.0, 20.0))
         drag = 0.5 * s["air_density"] * s["cda"] * v**2 if s["aero"] else 0.0
-        force = drag + s["mass"] * (2.0 * err + 1.0 * self.integral)
+        force = drag + s["mass"] * (4.0 * err + 4.0 * self.integral)
         return float(np.clip(force / self.force_per_throttle, 0.0, 1.0))
 
 
@@ -347,7 +359,7 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
     o = options(manoeuvre, params)
     model = model if model is not None else build_vehicle(spec)
     loop = ClosedLoop(model, model.parameter_values())
-    dt = loop.dt
+    dt = loop.dt_driver
     if manoeuvre == "steady_circle":
         ratio = _steering_ratio(spec)
         x0 = initial_state(spec, o["speed"], o["speed"] / o["radius"],

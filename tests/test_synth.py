@@ -1,0 +1,245 @@
+"""Synthetic logs of the driven manoeuvres (``mintime.manoeuvres`` through ``mintime.synth``)
+held against physics that does not come from the simulation: closed forms of the course notes
+(coast-down and braking with the equivalent mass, the linear bicycle's yaw-rate gain), the
+circle's kinematics ``a_y = v^2 / R``, the steady-state cornering limit found by a Newton solve
+of the model's equations (``tests/steady.py``), and the statistics of the timestamp jitter.
+
+Short runs (a few seconds of driving, noise off where the physics is checked) keep the file at
+a few seconds of CI.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from mintime import manoeuvres, synth
+from mintime.cli import main
+from mintime.errors import InputError
+from mintime.logs import read_log
+from tests.steady import steady_turn
+from vehicle.context import G
+from vehicle.model import build_vehicle, load
+from vehicle.tyre import MagicFormula, read_tir
+
+
+@pytest.fixture(scope="module")
+def spec():
+    """The default car without static toe: toe-in makes a tyre drag ``C_alpha toe^2`` that the
+    closed forms below leave out (0.8 % of the coast-down deceleration)."""
+    return load(None).with_values(toe_front=0.0, toe_rear=0.0)
+
+
+def equivalent_mass(s) -> float:
+    """``m + sum I / R^2`` (course notes ch.14-15): four wheels and the motor referred to the
+    rear wheels by the gear ratio squared."""
+    inertia = 4 * s["wheel_inertia"] + s["motor_inertia"] * s["gear_ratio"] ** 2
+    return s["mass"] + inertia / s["tyre_radius"] ** 2
+
+
+def road_load(s, v: np.ndarray) -> np.ndarray:
+    """Drag ``1/2 rho CdA v^2`` plus rolling resistance ``C_r (m g + F_down)`` [N] (course
+    notes ch.14; the downforce loads the tyres too)."""
+    q = 0.5 * s["air_density"] * v ** 2
+    return s["cda"] * q + s["rolling_resistance_coefficient"] * (s["mass"] * G + s["cla"] * q)
+
+
+def test_coastdown_deceleration_is_road_load_over_equivalent_mass(spec):
+    """Coast-down with rolling resistance and a hidden 1.5 % mass error: ``a_x = -(drag + C_r
+    (m g + F_down)) / m_eff`` with the TRUE mass at every sample after 0.3 s.  Tolerance 0.2 %:
+    the neglected term is the change of the wheels' slip ratio (|kappa| ~ 1e-3, so the wheels'
+    spin-down differs from ``v' / R`` by ~0.1 %).  With the file's mass the error is 1.3 %: the
+    test sees the hidden mass."""
+    log, truth = synth.synth(spec, "coastdown", {"rolling_resistance_coefficient": 0.015},
+                             False, 0, {}, mass_error=1.5, duration=3.0)
+    assert truth["mass_true_kg"] == pytest.approx(spec["mass"] * 1.015)
+    true_car = spec.with_values(rolling_resistance_coefficient=0.015,
+                                mass=truth["mass_true_kg"])
+    k = log["time"] > 0.3
+    v, ax = log["speed"][k], log["ax"][k]
+    predicted = -road_load(true_car, v) / equivalent_mass(true_car)
+    assert np.max(np.abs(ax / predicted - 1)) < 2e-3
+    file_car = spec.with_values(rolling_resistance_coefficient=0.015)
+    assert np.min(np.abs(ax / (-road_load(file_car, v) / equivalent_mass(file_car)) - 1)) > 1e-2
+    assert log["speed"][0] == pytest.approx(25.0, rel=0.01)      # the option's start speed
+
+
+def brake_gain(s, axle: str) -> float:
+    """Brake torque of one wheel per newton of pedal force (course notes ch.16-17):
+    ``2 mu_pad (F_p ratio share / A_mc) A_piston r_disc / F_p``."""
+    share = s["brake_balance_front"] if axle == "front" else 1 - s["brake_balance_front"]
+    pressure = s["pedal_ratio"] * share / s[f"master_cylinder_area_{axle}"]
+    return 2 * s["pad_friction"] * pressure * s[f"caliper_piston_area_{axle}"] * \
+        s[f"disc_radius_{axle}"]
+
+
+def test_braking_deceleration_is_pedal_force_times_brake_gains(spec):
+    """Held pedal force: ``a_x = -(F_p sum_i g_i / R + drag) / m_eff``.  Tolerance 0.5 %: the
+    slip ratio grows with the braking force and stays constant only once the pedal is held,
+    so samples from 0.3 s after the ramp; the remainder is the slip's slow change with the
+    falling drag."""
+    log, truth = synth.synth(spec, "braking", {}, False, 0, {}, speed=20.0, cruise=0.5,
+                             pedal_force=300.0)
+    assert truth["ended"].startswith("the car slowed to 3 m/s")
+    gains = 2 * (brake_gain(spec, "front") + brake_gain(spec, "rear"))
+    t, fp = log["time"], log["brake_pedal_force"]
+    held = t > 0.5 + 300.0 / 2000.0 + 0.3
+    assert np.all(fp[held] == pytest.approx(300.0))
+    v, ax = log["speed"][held], log["ax"][held]
+    predicted = -(fp[held] * gains / spec["tyre_radius"] + road_load(spec, v)) / \
+        equivalent_mass(spec)
+    assert np.max(np.abs(ax / predicted - 1)) < 5e-3
+    assert np.mean(log["speed"] > 5.0) > 0.5                     # usable by correlate
+
+
+def bicycle_yaw_gain(s, speed: float) -> float:
+    """Steady-state yaw rate per steering wheel angle of the linear bicycle model (course notes
+    eq. 20): ``r / delta = U / (L + K U^2)``, ``K = m (b C_R - a C_F) / (L C_F C_R)`` (eq. 19),
+    divided by the steering ratio; axle cornering stiffnesses ``C`` = 2 x the slope of the
+    .tir file's ``F_y(alpha)`` at alpha = 0 and the static wheel load, downforce and the drag's
+    pitch transfer included."""
+    mf = MagicFormula(read_tir(s["tyre_file"], s.tyre_overrides))
+    m, L, a = s["mass"], s["wheelbase"], s["cg_to_front_axle"]
+    b = L - a
+    q = 0.5 * s["air_density"] * speed ** 2
+    share = 1 - s["x_aero"] / L
+    pitch = s["cda"] * q * s["h_aero"] / L
+    loads = ((m * G * b / L + s["cla"] * q * share - pitch) / 2,
+             (m * G * a / L + s["cla"] * q * (1 - share) + pitch) / 2)
+    h = 1e-5
+    c_f, c_r = (-(mf.forces(0.0, h, 0.0, fz)[1] - mf.forces(0.0, -h, 0.0, fz)[1]) / h
+                for fz in loads)                                  # 2 tyres x slope (2 h)
+    k = m * (b * c_r - a * c_f) / (L * c_f * c_r)
+    return speed / (L + k * speed ** 2) / (s["steering_arm"] / s["c_factor"])
+
+
+@pytest.fixture(scope="module")
+def bicycle_car(spec):
+    """An understeering car (CG forward: K U^2 = 0.28 L at 20 m/s, the gain 15 % below the
+    kinematic one) with the assumptions of the linear bicycle: no camber (the body roll would
+    tilt the wheels: camber thrust), no toe."""
+    return spec.with_values(cg_to_front_axle=0.65, camber=False)
+
+
+@pytest.mark.parametrize("scale", [None, 0.9])
+def test_step_steer_yaw_gain_is_the_linear_bicycle(bicycle_car, scale):
+    """Step steer at 20 m/s, 0.03 rad at the wheel (a_y 2.2 m/s^2): the steady yaw-rate gain
+    equals the bicycle's within 0.5 % (the neglected lateral load transfer, 15 % of a wheel's
+    load, lowers the axle stiffness in second order: ~0.1 %).  With the richer model (the
+    tyres' cornering stiffness x 0.9, --model-extra) it equals the bicycle with that tyre and
+    not the file's (1.7 % apart)."""
+    extra = {} if scale is None else {"cornering_stiffness": scale}
+    log, truth = synth.synth(bicycle_car, "step_steer", {}, False, 0, {}, model_extra=extra,
+                             speed=20.0, steer=0.03, t_step=0.5, duration=4.0)
+    steady = log["time"] > 3.0
+    gain = np.mean(log["yaw_rate"][steady]) / 0.03
+    speed = float(np.mean(log["speed"][steady]))
+    car, _ = synth.hidden_car(bicycle_car, {}, 0.0, extra)
+    assert gain == pytest.approx(bicycle_yaw_gain(car, speed), rel=5e-3)
+    if scale is not None:
+        assert truth["model_extra"]["cornering_stiffness"]["true_value"] == scale
+        assert abs(gain / bicycle_yaw_gain(bicycle_car, speed) - 1) > 1e-2
+
+
+def steady_limit(model, p, radius: float, lo: float, hi: float) -> float:
+    """Largest speed [m/s] at which the model has a steady turn on ``radius`` (bisection on
+    the Newton solve of the steady-state equations, to 0.01 m/s)."""
+    while hi - lo > 0.01:
+        v = (lo + hi) / 2
+        try:
+            st = steady_turn(model, p, v, radius)
+            ok = abs(st["delta_sw"]) < 1.5 and np.max(np.abs(st["res"])) < 1e-6
+        except RuntimeError:
+            ok = False
+        lo, hi = (v, hi) if ok else (lo, v)
+    return lo
+
+
+def test_steady_circle_holds_the_radius_and_ends_at_the_limit(spec):
+    """Fast ramp (0.5 m/s^2 from 12 m/s, 8 s): the car holds the 15 m circle within 0.05 m for
+    most of the run, there ``a_y = v^2 / R`` within 1.5 % (0.3 % from the 0.05 m, the rest the
+    side-slip turning part of the tangential acceleration into the body y axis); the run ends
+    because the radius cannot be held (the car runs wide: its path's curvature falls below
+    1/R), its peak a_y within 2 % of the steady-state limit of the model's equations (the ramp
+    is not quasi-steady at this rate: the default ramp, 0.1 m/s^2, ends within 0.1 %)."""
+    log, truth = synth.synth(spec, "steady_circle", {}, False, 0, {}, speed=12.0, ramp=0.5)
+    assert truth["ended"].startswith("the car could no longer hold the radius")
+    held = np.abs(np.hypot(log["x"], log["y"] - 15.0) - 15.0) < 0.05
+    assert np.mean(held) > 0.7
+    assert np.max(np.abs(log["ay"][held] / (log["speed"][held] ** 2 / 15.0) - 1)) < 0.015
+    model = build_vehicle(spec)
+    v_lim = steady_limit(model, model.parameter_values(), 15.0, 12.0, 18.0)
+    assert np.max(log["ay"]) == pytest.approx(v_lim ** 2 / 15.0, rel=0.02)
+
+
+def test_jitter_keeps_times_increasing_with_the_given_spread():
+    """1e5 timestamps with 1 ms jitter: strictly increasing (the errors are clipped at 0.45
+    samples, 4.5 sigma, so the spread is the normal one within 1 %: the standard error of a
+    standard deviation from 1e5 samples is 0.2 %); without jitter the times are untouched."""
+    t = np.arange(100000) / synth.RATE
+    out = synth.jittered(t, 1e-3, np.random.default_rng(1))
+    assert np.all(np.diff(out) > 0)
+    assert np.std(out - t) == pytest.approx(1e-3, rel=0.01)
+    assert np.max(np.abs(out - t)) <= synth.JITTER_CLIP / synth.RATE
+    assert np.array_equal(synth.jittered(t, 0.0, np.random.default_rng(1)), t)
+
+
+def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsys):
+    """``mintime synth coastdown`` with every real-data effect: the log reads back (jittered
+    times strictly increasing, said to be synthetic), and truth.json holds every hidden value."""
+    out = tmp_path / "syn"
+    assert main(["synth", "coastdown", "--param", "duration=2", "--mass-error", "1.5",
+                 "--jitter", "0.001", "--model-extra", "cornering_stiffness=0.95",
+                 "--model-extra", "aligning_moment", "--offset", "ay=0.2", "--seed", "4",
+                 "--set", "cda=1.2", "--out", str(out)]) == 0
+    assert "coastdown: 2.00 s" in capsys.readouterr().out
+    rows = [r for r in (out / "coastdown.csv").read_text().splitlines() if not r.startswith("#")]
+    assert rows[0].split(",")[0] == "time"
+    times = np.array([float(r.split(",")[0]) for r in rows[1:]])
+    assert np.all(np.diff(times) > 0)
+    assert 0.0005 < np.std(times - np.arange(len(times)) / synth.RATE) < 0.002   # 201 samples
+    with pytest.warns(Warning):      # uneven sampling is reported (and resampled)
+        log = read_log(out / "coastdown.csv")[0]
+    assert any("SYNTHETIC" in c for c in log.comments)
+    truth = json.loads((out / "truth.json").read_text())
+    assert "SYNTHETIC" in truth["note"] and truth["seed"] == 4
+    assert truth["overrides"] == {"cda": 1.2} and truth["offsets"] == {"ay": 0.2}
+    assert truth["mass_true_kg"] == pytest.approx(truth["mass_file_kg"] * 1.015)
+    assert truth["model_extra"]["cornering_stiffness"]["tir"] == "LKY"
+    assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
+    assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
+    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 2.0}
+
+
+@pytest.mark.parametrize("call, match", [
+    (dict(manoeuvre="steady_circle", radiuss=10.0), "steady_circle has no option 'radiuss'"),
+    (dict(manoeuvre="steady_circle", radius=3.0), "must be at least 5 m"),
+    (dict(manoeuvre="steady_circle", radius=500.0), "radius=500 is outside -200..200 m"),
+    (dict(manoeuvre="coastdown", speed="fast"), "--param speed='fast' must be a number"),
+    (dict(manoeuvre="skidpad", speed=10.0), "skidpad .a minimum-time run. takes no --param"),
+    (dict(manoeuvre="figure8"), "unknown manoeuvre 'figure8'"),
+    (dict(manoeuvre="coastdown", jitter=0.01), "--jitter 0.01 s is outside 0..0.002 s"),
+    (dict(manoeuvre="coastdown", mass_error=20.0), "--mass-error 20 % is outside"),
+    (dict(manoeuvre="coastdown", model_extra={"tyre_magic": None}),
+     "--model-extra 'tyre_magic' is unknown"),
+    (dict(manoeuvre="coastdown", model_extra={"aligning_moment": 2.0}), "is a switch"),
+    (dict(manoeuvre="coastdown", model_extra={"cornering_stiffness": 3.0}),
+     "must be a scale from 0.5 to 1.5"),
+    (dict(manoeuvre="coastdown", offsets={"ay": "x"}), "--offset ay='x' must be a number"),
+    (dict(manoeuvre="braking", speed=6.0, cruise=0.2, end_speed=20.0),
+     "the braking run of this car ended after 0.20 s"),
+])
+def test_errors(spec, call, match):
+    """Every input error names what is wrong (the last: the run ends before 1 s)."""
+    call = dict(call)
+    manoeuvre, offsets = call.pop("manoeuvre"), call.pop("offsets", {})
+    with pytest.raises(InputError, match=match):
+        synth.synth(spec, manoeuvre, {}, False, 0, offsets, **call)
+
+
+def test_drive_refuses_a_min_time_event(spec):
+    """``manoeuvres.drive`` runs only the driven manoeuvres."""
+    with pytest.raises(InputError, match="unknown driven manoeuvre 'skidpad'"):
+        manoeuvres.drive(spec, "skidpad", {})
