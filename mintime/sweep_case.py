@@ -233,8 +233,8 @@ def snake(shape: tuple[int, ...]) -> list[tuple[int, ...]]:
 
 
 def make_cases(axes: list[Axis], base: dict) -> list[Case]:
-    """The grid of ``axes`` as cases (in :func:`snake` order); ``base`` holds the other fields
-    of :class:`Case`.  Duplicate names are an InputError."""
+    """The grid of ``axes`` as cases (in :func:`snake` order, list axes outermost); ``base``
+    holds the other fields of :class:`Case`.  Duplicate names are an InputError."""
     names = [a.name for a in axes]
     if not axes:
         raise InputError("no --param given: name at least one vehicle value to sweep, e.g. "
@@ -245,10 +245,16 @@ def make_cases(axes: list[Axis], base: dict) -> list[Case]:
     total = math.prod(len(a.values) for a in axes)
     if total > MAX_CASES:
         raise InputError(f"the grid has {total} cases, more than {MAX_CASES}; use fewer values")
+    # list axes (strings, switches: another structure) outermost, so that the cases of one
+    # structure come one after another, each next to a solved one
+    perm = sorted(range(len(axes)), key=lambda k: axes[k].numeric)
     cases = []
-    for idx in snake(tuple(len(a.values) for a in axes)):
+    for order in snake(tuple(len(axes[k].values) for k in perm)):
+        idx = [0] * len(axes)
+        for k, i in zip(perm, order):
+            idx[k] = i
         over = tuple(sorted((a.name, a.values[i]) for a, i in zip(axes, idx)))
-        cases.append(Case(**base, overrides=over, index=idx))
+        cases.append(Case(**base, overrides=over, index=tuple(idx)))
     return cases
 
 

@@ -1,0 +1,253 @@
+"""mintime sweep: case keys, a tiny sweep against independent cold solves, resume after kill -9,
+failed cases, and every input error.
+
+Kept small (CI budget): the acceleration run at 16 intervals (about 1 s a solve), 4 cases solved
+once per module; the sweep that is killed and resumed is the one the other tests read.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mintime import cli, sweep as sw, sweep_worker
+from mintime.errors import InputError
+from mintime.run import run
+from mintime.sweep_case import Axis, make_cases, parse_param, snake
+from mintime.sweep_store import FILE, Store
+from tracks.events import get_event
+from vehicle.model import load
+from vehicle.parameters import DEFAULT_VEHICLE
+
+MASSES = [260.0, 270.0, 280.0, 290.0]
+N = 12
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load(None)
+
+
+def _base(spec, path=None, intervals=N):
+    """The shared fields of the cases of ``path`` (default: the default car, ``spec``)."""
+    ev = get_event("acceleration")
+    car = spec if path is None else load(path)
+    return sw._base("acceleration", ev, Path(car.path), car, False, intervals, 1.0)
+
+
+def _rows(out: Path) -> list[tuple]:
+    try:
+        with sqlite3.connect(out / FILE, timeout=5) as db:
+            return db.execute("SELECT key, finished, worker FROM cases ORDER BY rowid").fetchall()
+    except sqlite3.OperationalError:          # not created yet
+        return []
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A 4-case sweep in a subprocess, killed with SIGKILL after its first recorded case, then
+    the same sweep again in this process: (rows before the kill, the resumed result)."""
+    out = tmp_path_factory.mktemp("sweep") / "mass"
+    code = ("from mintime.sweep import sweep; "
+            f"sweep('acceleration', None, {{'mass': {MASSES}}}, {str(out)!r}, workers=1, "
+            f"intervals={N})")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while not _rows(out) and proc.poll() is None and time.monotonic() - t0 < 120:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = _rows(out)
+    result = sw.sweep("acceleration", None, {"mass": MASSES}, out, workers=1, intervals=N)
+    return before, result
+
+
+# ------------------------------------------------------------------------------ keys
+def test_case_key_is_stable_and_names_the_car(spec, tmp_path):
+    """Same file content + overrides + options -> same key, wherever the file is; edited
+    content, another override or another mesh -> another key (the key is a hash of exactly
+    these; a collision of 80-bit prefixes is not a concern here)."""
+    axes = [Axis("mass", (270.0, 280.0))]
+    a = make_cases(axes, _base(spec))
+    copy = tmp_path / "car.toml"
+    text = DEFAULT_VEHICLE.read_text().replace("fs_10in.tir", str(DEFAULT_VEHICLE.parent /
+                                                                    "fs_10in.tir"))
+    copy.write_text(text)
+    moved = make_cases(axes, _base(spec, copy))
+    assert [c.key for c in a] == [c.key for c in make_cases(axes, _base(spec))]
+    assert a[0].key != a[1].key                                   # another override
+    assert moved[0].key != a[0].key                               # other bytes in the file
+    copy2 = tmp_path / "same.toml"
+    copy2.write_text(text)
+    assert make_cases(axes, _base(spec, copy2))[0].key == moved[0].key   # moved only
+    edited = tmp_path / "edited.toml"
+    edited.write_text(text + "\n# any edit: the key hashes the file's bytes\n")
+    assert make_cases(axes, _base(spec, edited))[0].key != moved[0].key
+    assert make_cases(axes, _base(spec, intervals=N + 1))[0].key != a[0].key
+
+
+def test_snake_order_steps_one_axis_at_a_time():
+    """Every grid index once, consecutive ones one step apart (so a neighbour is solved)."""
+    order = snake((3, 4, 2))
+    assert sorted(order) == sorted({(i, j, k) for i in range(3) for j in range(4)
+                                    for k in range(2)})
+    assert all(sum(abs(x - y) for x, y in zip(p, q)) == 1 for p, q in zip(order, order[1:]))
+
+
+# ----------------------------------------------------------------- the sweep and resume
+def test_resume_after_kill_solves_only_missing_cases(killed):
+    """kill -9 after the first recorded case: the rows committed before it are kept as they
+    were (same time stamp and worker), every case is recorded exactly once, and the second
+    run solved only the ones that were missing."""
+    before, result = killed
+    assert 1 <= len(before) < len(MASSES), "the subprocess finished before it was killed"
+    after = {k: (f, w) for k, f, w in _rows(result.out_dir)}
+    assert len(after) == len(MASSES) == len(result.rows)
+    assert all(after[k] == (f, w) for k, f, w in before)
+    assert result.already == len(before)
+    assert result.solved_now == len(MASSES) - len(before)
+    assert (result.out_dir / "sweep.png").is_file() and (result.out_dir / "sweep.csv").is_file()
+
+
+def test_sweep_times_equal_independent_cold_solves(killed, spec):
+    """Warm-started cases on one built problem give the times of separate cold ``run()``
+    solves of the changed car (relative 1e-5: both converge to IPOPT tol 1e-8 on the same
+    mesh, so only the optimum's conditioning separates them); the time grows with mass."""
+    _, result = killed
+    times = result.times()
+    ev = get_event("acceleration")
+    warm = [m for (m,), r in result.rows.items() if r["warm_from"]]
+    assert warm, "no case was warm-started"
+    for m in warm[:2]:
+        cold = run(ev, spec.with_values(mass=m), intervals=N).elapsed_time
+        assert result.rows[(m,)]["elapsed_time_s"] == pytest.approx(cold, rel=1e-5)
+    assert all(times[1:] > times[:-1])
+    assert len({r["structure"] for r in result.rows.values()}) == 1     # one built problem
+
+
+def test_summary_records_overrides_and_effective_values(killed, spec):
+    """summary.json traces the case to the car: its overrides, every effective value (those of
+    the file with the override applied) and the file hashes that make its key."""
+    _, result = killed
+    row = result.rows[(MASSES[2],)]
+    info = json.loads((result.out_dir / "cases" / row["key"] / "summary.json").read_text())
+    assert info["overrides"] == {"mass": MASSES[2]}
+    expected = spec.with_values(mass=MASSES[2]).values
+    assert info["effective_values"] == json.loads(json.dumps(expected))
+    assert info["case_key"] == row["key"] and info["vehicle_sha256"] == spec.sha256
+    assert info["elapsed_time_s"] == pytest.approx(row["elapsed_time_s"], rel=1e-12)
+
+
+def test_failed_case_is_recorded_with_status_not_dropped(tmp_path, monkeypatch):
+    """IPOPT stopped after 3 iterations: each case is tried twice (cold, then the cautious
+    guess), recorded as failed with IPOPT's status and no time, and not solved again on
+    resume."""
+    real = sweep_worker.Solver
+    monkeypatch.setattr(sweep_worker, "_GROUPS", type(sweep_worker._GROUPS)())
+    monkeypatch.setattr(sweep_worker, "Solver",
+                        lambda tr, ipopt=None, *a: real(tr, {**(ipopt or {}), "max_iter": 3}))
+    out = tmp_path / "fail"
+    res = sw.sweep("acceleration", None, {"mass": [280.0]}, out, workers=1, intervals=N)
+    row = res.rows[(280.0,)]
+    assert row["status"] == "failed" and row["elapsed_time_s"] is None
+    assert row["ipopt_status"] == "Maximum_Iterations_Exceeded"
+    assert [a["start"] for a in row["attempts"]] == ["cold", "cautious"]
+    assert res.best() is None and res.failed() == [(280.0,)]
+    again = sw.sweep("acceleration", None, {"mass": [280.0]}, out, workers=1, intervals=N)
+    assert again.solved_now == again.failed_now == 0 and again.already == 1
+
+
+# ------------------------------------------------------------------------------ errors
+@pytest.mark.parametrize("text, match", [
+    ("arb_front", r"write NAME=from:to:count"),
+    ("arb_frnt=1:2:3", r"no value 'arb_frnt'; did you mean 'arb_front'"),
+    ("arb_front=8000:20000", r"a range is from:to:count"),
+    ("arb_front=8000:20000:x", r"count must be an integer"),
+    ("arb_front=8000:abc:3", r"'abc' is not a number"),
+    ("differential=open:locked:2", r"from:to:count needs a numeric value"),
+    ("hp_front_lower_outer=1,2", r"is a point \[x, y, z\]"),
+    ("aero=yes,no", r"aero is a switch; give true,false"),
+    ("cla=2.5,2.5", r"a value is given twice"),
+])
+def test_param_errors(spec, text, match):
+    with pytest.raises(InputError, match=match):
+        parse_param(spec, text)
+
+
+def test_grid_and_value_errors(spec, tmp_path):
+    with pytest.raises(InputError, match=r"--param cla is given twice"):
+        make_cases([Axis("cla", (2.0,)), Axis("cla", (3.0,))], _base(spec))
+    with pytest.raises(InputError, match=r"no --param given"):
+        make_cases([], _base(spec))
+    with pytest.raises(InputError, match=r"sweep case mass=-1.0: .*mass"):
+        sw.sweep("acceleration", None, {"mass": [-1.0]}, tmp_path / "x", workers=1)
+    with pytest.raises(InputError, match=r"changed after loading it"):
+        sw.sweep("acceleration", spec.with_values(mass=300.0), {"cla": [2.0]}, tmp_path / "y")
+
+
+def test_directory_errors(spec, tmp_path):
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"holds files that are not a sweep's \(notes.txt\)"):
+        sw.sweep("acceleration", None, {"mass": [280.0]}, tmp_path / "foreign", workers=1)
+    other = tmp_path / "other"
+    other.mkdir()
+    store = Store(other)
+    store.set_study("0" * 20, {"event": "skidpad", "vehicle_file": "car.toml",
+                               "vehicle_sha256": "ab" * 32, "intervals": 60, "compliant": False})
+    store.close()
+    with pytest.raises(InputError, match=r"holds a sweep of another car, event or options"):
+        sw.sweep("acceleration", None, {"mass": [280.0]}, other, workers=1, intervals=N)
+    with pytest.raises(InputError, match=r"holds no sweep table"):
+        sw._report(tmp_path / "foreign", sys.stdout)
+
+
+def test_changed_vehicle_file_is_refused(spec):
+    """A worker refuses a case whose vehicle file no longer has the hash in its key."""
+    case = make_cases([Axis("mass", (280.0,))], _base(spec))[0]
+    bad = type(case)(**{**case.__dict__, "vehicle_sha256": "0" * 64})
+    sweep_worker._SPECS.clear()
+    with pytest.raises(InputError, match=r"changed since the sweep started"):
+        sweep_worker.case_spec(bad)
+
+
+def test_study_file_errors(tmp_path):
+    study = tmp_path / "s.toml"
+    study.write_text('event = "skidpad"\nbogus = 1\n[params]\ncla = [2.0]\n')
+    with pytest.raises(InputError, match=r"unknown key 'bogus'"):
+        sw._study(study)
+    study.write_text('event = "skidpad"\n')
+    with pytest.raises(InputError, match=r"needs event = .* and a \[params\] table"):
+        sw._study(study)
+    study.write_text('event = "skidpad"\n[params\n')
+    with pytest.raises(InputError, match=r"is not valid TOML"):
+        sw._study(study)
+    with pytest.raises(InputError, match=r"cannot be read"):
+        sw._study(tmp_path / "missing.toml")
+
+
+def test_command_line_errors(tmp_path, capsys, monkeypatch):
+    """Usage errors are one line and exit 2 (no traceback)."""
+    cases = [
+        (["sweep", "skidpad", "--out", str(tmp_path / "a")], r"needs EVENT and at least one"),
+        (["sweep", "skidpad", "--param", "cla=2,3"], r"needs --out DIR"),
+        (["sweep", "skidpad", "--study", str(tmp_path / "s.toml")], r"either --study FILE"),
+        (["sweep", "skidpad", "--report", str(tmp_path)], r"--report DIR only re-plots"),
+    ]
+    for argv, match in cases:
+        assert cli.main(argv) == 2
+        err = capsys.readouterr().err
+        assert re.search(match, err) and "Traceback" not in err
+    monkeypatch.setattr(sw, "CONNECT_TIMEOUT", "1s")
+    with pytest.raises(InputError, match=r"cannot reach a Dask scheduler there"):
+        sw._Dask(1, "tcp://127.0.0.1:9")
