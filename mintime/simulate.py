@@ -100,7 +100,7 @@ def _time(path: str, t: np.ndarray) -> np.ndarray:
     if span > MAX_SPAN:
         step = float(np.median(np.diff(t)))
         likely = (f"; its median step is {step:g}, likely the times are in milliseconds: name "
-                  "the column 't [ms]' or give seconds") if step >= 1.0 else ""
+                  "the column 't [ms]' or give seconds") if step >= 1.0 and span / 1e3 <= MAX_SPAN else ""
         raise InputError(f"inputs file '{path}': the times span {span:.6g} s, more than the "
                          f"{MAX_SPAN:g} s a replay may last{likely}")
     return t - t[0]

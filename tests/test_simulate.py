@@ -124,3 +124,42 @@ def test_simulate_command_errors(capsys, tmp_path):
     assert main(["simulate", "skidpad", "--inputs", str(tmp_path / "none.csv")]) == 2
     err = capsys.readouterr().err
     assert "cannot be read" in err and "Traceback" not in err
+
+
+HEAD = "t [s],delta_sw [rad],throttle [-],f_brake_pedal [N]\n"
+
+
+@pytest.mark.parametrize("text, match", [
+    (HEAD + "".join(f"{1000 * i},0,0.5,0\n" for i in range(200)),
+     r"span 199000 s, more than the 300 s .*median step is 1000, likely the times are in "
+     r"milliseconds"),
+    (HEAD + "0,0,0.5,0\n1e9,0,0.5,0\n", r"span 1e\+09 s, more than the 300 s a replay may last$"),
+    (HEAD + "0,0,0.5,0\n1,0,0.5\n", r"line 3: 3 cells, the header has 4"),
+    (HEAD + "0,0,0.5,0\n1,0,1e400,0\n", r"line 3: a cell is not a finite number"),
+    (HEAD + "0,30,0.5,0\n1,0,0.5,0\n", r"delta_sw reaches 30 rad.*likely degrees"),
+    (HEAD + "0,0,50,0\n1,0,0.5,0\n", r"throttle reaches 50 -.*likely %"),
+    (HEAD + "0,0,0.5,9000\n1,0,0.5,0\n", r"f_brake_pedal reaches 9000 N"),
+    ("", r"is empty"),
+])
+def test_inputs_file_refused_with_the_likely_unit(tmp_path, text, match):
+    """Times in ms (runs for minutes otherwise), a 1e9 s span (a 1.46 TiB grid otherwise), rows
+    of another length, 1e400, inputs in the wrong unit: one InputError each."""
+    with pytest.raises(InputError, match=match):
+        read_inputs(_write(tmp_path, text))
+
+
+def test_inputs_file_in_milliseconds_when_named_so(tmp_path):
+    """'t [ms]' is converted: 0, 500, 1000 ms are 0, 0.5, 1 s (exact factor 1e-3)."""
+    inp = read_inputs(_write(tmp_path, "t [ms],delta_sw [rad],throttle [-],f_brake_pedal [N]\n"
+                                       "0,0,0.5,0\n500,0.1,0.5,0\n1000,0.2,0.5,0\n"))
+    assert np.array_equal(inp.t, [0.0, 0.5, 1.0])
+
+
+def test_inputs_file_that_is_no_text(tmp_path):
+    """A binary file and a directory are input errors naming the file."""
+    path = tmp_path / "bin.csv"
+    path.write_bytes(b"t [s]\x00\x01")
+    with pytest.raises(InputError, match=r"bin\.csv' cannot be read: is a binary file"):
+        read_inputs(str(path))
+    with pytest.raises(InputError, match="is a directory"):
+        read_inputs(str(tmp_path))
