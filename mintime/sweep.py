@@ -267,7 +267,8 @@ def _summary(case: Case, spec: VehicleSpec, event: Event, out: dict) -> dict:
                 case_key=case.key, case=case.identity(), overrides=dict(case.overrides),
                 compliant=case.compliant, effective_values=car.values,
                 tyre_sha256=case.tyre_sha256, attempts=out["attempts"],
-                warm_from=out["warm_from"], structure=out["structure"], worker=out["worker"])
+                warm_from=out["warm_from"], structure=out["structure"], worker=out["worker"],
+                worker_peak_rss_mb=out["worker_peak_rss_mb"], case_total_time_s=out["total_time_s"])
     return info
 
 
@@ -404,6 +405,19 @@ def sweep(event: str, spec: VehicleSpec | str | Path | None, params: dict[str, A
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise InputError(f"--workers {workers}: give at least 1")
+    with report.out_lock(out_dir):          # one sweep process per directory
+        result, todo = _run_locked(out_dir, base, axes, cases, car, ev, workers, scheduler,
+                                   progress)
+    result.already = len(cases) - len(todo)
+    _outputs(result, ev.name)
+    return result
+
+
+def _run_locked(out_dir: Path, base: dict, axes: list[Axis], cases: list[Case],
+                car: VehicleSpec, ev: Event, workers: int, scheduler: str | None,
+                progress: TextIO | None) -> tuple[SweepResult, list[Case]]:
+    """The body of :func:`sweep` under the directory's lock; the result and the cases that
+    were missing."""
     store = _open_store(out_dir, base, axes)
     try:
         done = store.keys()
@@ -421,9 +435,7 @@ def sweep(event: str, spec: VehicleSpec | str | Path | None, params: dict[str, A
     finally:
         store.close()
     result.solved_now, result.failed_now = solved, failed
-    result.already = len(cases) - len(todo)
-    _outputs(result, ev.name)
-    return result
+    return result, todo
 
 
 def table(out_dir: Path, store: Store, axes: list[Axis], spec: VehicleSpec | None) -> SweepResult:

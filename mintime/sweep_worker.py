@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import resource
 import socket
 import time
 from collections import OrderedDict
@@ -155,7 +156,7 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
         ``solution`` (a :class:`ocp.solution.Solution`, or None if every attempt failed),
         ``elapsed_time_s``, ``lap_times_s``, ``attempts`` (start, IPOPT status, iterations,
         solve time each), ``structure``, ``warm_from``, ``build_time_s``, ``total_time_s``,
-        ``worker``.
+        ``worker`` (host:pid), ``worker_peak_rss_mb`` (the process' peak resident memory, Linux).
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.perf_counter()
@@ -181,4 +182,5 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
             "lap_times_s": laps, "attempts": attempts, "structure": key,
             "warm_from": warm.get("from") if usable and attempts[0]["success"] else None,
             "build_time_s": build, "total_time_s": time.perf_counter() - t0,
-            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+            "worker": f"{socket.gethostname()}:{os.getpid()}",
+            "worker_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
