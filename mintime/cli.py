@@ -34,6 +34,7 @@ INTERVALS_MIN, INTERVALS_MAX = 10, 5000
 # subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
 COMMANDS: dict[str, str] = {
     "sweep": "mintime.sweep",
+    "envelope": "mintime.envelope",
 }
 LABEL_WIDTH = 38  # column where the values start
 
