@@ -1,31 +1,31 @@
-"""The car's GG-V envelope: the quasi-steady limit of combined a_x / a_y at each speed.
+"""The car's GG-V envelope: the quasi-steady limit of combined ax / ay at each speed.
 
-For a speed ``V`` and a direction ``theta`` of the (a_x, a_y) plane (0 forward, 90 deg left,
-180 deg braking, 270 deg right; body axes, ISO 8855) one small NLP on the time-domain vehicle
+For a speed ``V`` and a direction ``theta`` of the (ax, ay) plane (0 forward, 90 deg left,
+180 deg braking, 270 deg right; ISO 8855 body axes) one small NLP on the time-domain vehicle
 model of :func:`vehicle.model.build_vehicle` (the model every event is solved with) finds the
-largest acceleration ``rho`` with ``a_x = rho cos(theta)``, ``a_y = rho sin(theta)`` that the car
-can hold in a *quasi-steady* state:
+largest acceleration ``rho`` with ``ax = rho cos(theta)``, ``ay = rho sin(theta)`` that the car
+can hold in a *quasi-steady* state (the quasi-steady-state method of GG-V diagrams, Milliken &
+Milliken, *Race Car Vehicle Dynamics*, ch. 9; the seed thesis' steady circle is ``ax = 0``):
 
 - ``v_x = V``; driver inputs held (input rates zero);
-- yaw balance and no change of the lateral velocity: ``psi_dot' = 0``, ``v_y' = 0`` (so
-  ``a_y = psi_dot v_x``, thesis §4.8 eqs. 32-34 with the derivatives zero), while the speed may
-  change, ``v_x' = a_x + psi_dot v_y`` (the quasi-steady-state method of GG-V diagrams, e.g.
-  Milliken & Milliken, *Race Car Vehicle Dynamics*, ch. 9; the seed thesis' steady circle is the
-  special case ``v_x' = 0``);
+- yaw balance and no change of the lateral velocity, ``psi_dot' = 0`` and ``v_y' = 0`` (thesis
+  §4.8 eqs. 32-34), while the speed may change: ``ax = v_x'``, the rate of change of the
+  longitudinal speed, and ``ay = psi_dot v_x``, the lateral acceleration of the CG.  (The CG's
+  body-axis ``a_x = v_x' - psi_dot v_y`` differs by ``psi_dot v_y``, under 1 m/s^2; it is the
+  channel ``a_x``.)  So ``ax = 0`` is exactly a steady circle at constant speed;
 - every wheel spins up with the car, ``omega' = omega v_x' / v_x``, which keeps its slip ratio
   ``kappa = (omega R - v_l) / V`` constant as the speed grows (so the wheels' spin inertia costs
   drive force, as in the time-domain model); every other state's derivative is zero (relaxed
   slips, when modelled);
 - Newton's law and every other algebraic equation of the model hold, and so do its path
-  constraints (wheel loads >= 0, slips within the tyre file's range, motor speed).
+  constraints (wheel loads >= 0, slips within the tyre file's range, motor speed);
+- every wheel and both axles on the rising side of their tyre curves (:func:`stability`).
 
 The unknowns are the states other than ``v_x``, the algebraics and ``rho``; speed, direction
 and every vehicle value are parameters of one NLP built once (:class:`EnvelopeSolver`), so the
-points are solved one after another, each from its neighbour's solution (primal and dual).
-A speed's first direction starts from the same direction at the previous speed; the others from
-the previous direction; a point that fails is tried again from a straight-running guess, and if
-that fails too :class:`SolveError` names it.  Everything here is computed from the model: the
-envelope is synthetic, not measured.
+points are solved one after another, each from its neighbours' solutions (primal and dual) and
+from straight running, keeping the best (the problem has local optima).  Everything here is
+computed from the model: the envelope is synthetic, not measured.
 
 Python: ``envelope(spec, speeds, directions) -> Envelope``; command line: ``mintime envelope``.
 """
@@ -78,7 +78,8 @@ class Envelope:
     directions : ndarray
         Directions [rad] in the (a_x, a_y) plane, 0 forward, pi/2 left, shape (n_d,).
     a_x, a_y : ndarray
-        Limit accelerations of the CG in body axes [m/s^2], shape (n_s, n_d).
+        Limit accelerations [m/s^2], ``a_x = v_x'`` and ``a_y = psi_dot v_x`` (module
+        docstring; the CG's body-axis ``a_x`` is the channel of that name), shape (n_s, n_d).
     channels : dict of ndarray
         Every model output, state and algebraic at each point (``delta_sw``, ``throttle``,
         ``f_brake_pedal``, ``beta``, ``f_z_fl``, ...), each of shape (n_s, n_d).
@@ -251,8 +252,9 @@ class EnvelopeSolver:
         """Solve one point from ``start`` (``x0`` and optionally ``lam_x0``, ``lam_g0``);
         return (success, the warm start of its neighbours with ``it``, the iterations)."""
         keys = ("x0", "lam_x0", "lam_g0")
-        sol = self.solver(**{k: start[k] for k in keys if k in start}, p=np.concatenate([[speed, theta], pvec]), lbx=self.lbw,
-                          ubx=self.ubw, lbg=self.lbg, ubg=self.ubg)
+        sol = self.solver(**{k: start[k] for k in keys if k in start},
+                          p=np.concatenate([[speed, theta], pvec]), lbx=self.lbw, ubx=self.ubw,
+                          lbg=self.lbg, ubg=self.ubg)
         stats = self.solver.stats()
         out = {"x0": np.array(sol["x"]).ravel(), "lam_x0": np.array(sol["lam_x"]).ravel(),
                "lam_g0": np.array(sol["lam_g"]).ravel(), "it": stats["iter_count"],
@@ -361,7 +363,8 @@ def check_speeds(speeds: Sequence[float], spec: VehicleSpec) -> np.ndarray:
     top = 0.95 * spec["speed_max"]
     bad = [s for s in values if not SPEED_MIN <= s <= top]
     if values.size == 0 or bad:
-        raise InputError(f"--speeds: {bad[0] if bad else 'none'} is no speed for the envelope; "
+        shown = f"{bad[0]:g}" if bad else "none"
+        raise InputError(f"--speeds: {shown} is no speed for the envelope; "
                          f"give speeds from {SPEED_MIN:g} to {top:g} m/s (0.95 of the vehicle's "
                          "chassis.speed_max)")
     return values
@@ -380,7 +383,8 @@ def check_directions(directions: int | Sequence[float]) -> np.ndarray:
 
 
 def envelope(spec: VehicleSpec, speeds: Sequence[float] = (10.0, 15.0, 20.0, 25.0, 30.0),
-             directions: int | Sequence[float] = 36, ipopt: dict | None = None) -> Envelope:
+             directions: int | Sequence[float] = 36, ipopt: dict | None = None,
+             compile: bool | None = None) -> Envelope:
     """The GG-V envelope of the car ``spec``: quasi-steady limit accelerations per speed and
     direction (module docstring).
 
@@ -395,6 +399,8 @@ def envelope(spec: VehicleSpec, speeds: Sequence[float] = (10.0, 15.0, 20.0, 25.
         right), from 4 to 360, or the angles [rad].
     ipopt : dict, optional
         IPOPT options on top of :data:`IPOPT`.
+    compile : bool, optional
+        Compile the derivatives (see :class:`EnvelopeSolver`; default :func:`ocp.jit.enabled`).
 
     Returns
     -------
@@ -414,7 +420,7 @@ def envelope(spec: VehicleSpec, speeds: Sequence[float] = (10.0, 15.0, 20.0, 25.
     >>> env.limit(90.0) / 9.81     # lateral limit at 15 m/s in g  # doctest: +SKIP
     """
     check_speeds(speeds, spec), check_directions(directions)
-    return EnvelopeSolver(spec, ipopt).solve_envelope(speeds, directions)
+    return EnvelopeSolver(spec, ipopt, compile).solve_envelope(speeds, directions)
 
 
 # ------------------------------------------------------------------------------- output
