@@ -251,3 +251,21 @@ def test_command_line_errors(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(sw, "CONNECT_TIMEOUT", "1s")
     with pytest.raises(InputError, match=r"cannot reach a Dask scheduler there"):
         sw._Dask(1, "tcp://127.0.0.1:9")
+
+
+def test_study_file_and_report_read_the_same_table(killed, capsys):
+    """The same sweep as a study file resumes the table (nothing left to solve) and prints
+    every case; --report re-plots from the table alone with the same times."""
+    _, result = killed
+    study = result.out_dir.parent / "study.toml"
+    study.write_text(f'event = "acceleration"\nintervals = {N}\nworkers = 1\n'
+                     f'out = "{result.out_dir.name}"\n[params]\nmass = {MASSES}\n')
+    assert cli.main(["sweep", "--study", str(study), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "0 solved and 0 failed now, 4 already" in text
+    best = min(r["elapsed_time_s"] for r in result.rows.values())
+    assert f"optimum: mass=260: {best:.4f} s" in text
+    (result.out_dir / "sweep.png").unlink()
+    assert cli.main(["sweep", "--report", str(result.out_dir)]) == 0
+    assert f"optimum: mass=260: {best:.4f} s" in capsys.readouterr().out
+    assert (result.out_dir / "sweep.png").is_file()
