@@ -75,7 +75,7 @@ PARAMS: dict[str, dict[str, Option]] = {
     },
     "step_steer": {
         "speed": Option(15.0, 5.0, 35.0, "m/s", "speed, held by the speed loop"),
-        "steer": Option(0.05, -1.5, 1.5, "rad", "steering wheel step, > 0 to the left"),
+        "steer": Option(0.08, -1.5, 1.5, "rad", "steering wheel step, > 0 left (a_y ~4 m/s^2)"),
         "rise_time": Option(0.15, 0.0, 2.0, "s", "time of the steering ramp (ISO 7401: fast)"),
         "t_step": Option(1.0, 0.2, 20.0, "s", "straight running before the step"),
         "duration": Option(12.0, 1.0, 600.0, "s", "length of the run"),

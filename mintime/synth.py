@@ -6,6 +6,17 @@ event for a car (any vehicle value changed: the "hidden effect"), its optimal dr
 replayed through the time-domain model by the DAE integrator (IDAS, tolerance 1e-8) from the
 event's start, sampled at 100 Hz, with white sensor noise and constant sensor offsets added.
 Every such log says so in its header comment, and so does every output made from it.
+The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer`` and ``braking`` need no
+OCP: a driver model steers, throttles and brakes the same time-domain model
+(:mod:`mintime.manoeuvres`; options ``--param``, :data:`mintime.manoeuvres.PARAMS`).
+
+What real data brings, each hidden and recorded in the truth: constant sensor offsets; a mass
+off by ``mass_error`` % (the car that drives is heavier than its file, a hidden override of
+``mass``); timestamp jitter (:func:`jittered`: the logger's clock errs, white with a given std,
+clipped so times keep increasing; the values are those of the true instants); and a car
+*richer* than any vehicle file the fit can hold (:data:`EXTRAS`: the tyres' cornering or slip
+stiffness scaled through the .tir scale factors LKY/LKX, which no candidate effect moves, or
+the aligning moments or tyre relaxation switched on).
 
 Sensor noise (standard deviations, :data:`NOISE`): speed 0.05 m/s (optical/GPS speed sensor),
 a_x and a_y 0.15 m/s^2 (a MEMS IMU on a vibrating chassis after the logger's anti-alias
@@ -23,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mintime.errors import InputError
-from mintime.manoeuvres import DRIVEN, PARAMS, drive
+from mintime.manoeuvres import DRIVEN, drive
 from vehicle.context import suggest
 from vehicle.parameters import VehicleSpec
 
