@@ -42,12 +42,13 @@ def _change(a: float, b: float, key: str) -> dict:
 
 
 def solve_both(event, spec, intervals=None, progress=None,
-               untimed_weight: float = 1.0) -> dict[str, RunResult]:
-    """The event for the car with compliance off, then on (started from the rigid optimum)."""
+               untimed_weight: float = 1.0, **options) -> dict[str, RunResult]:
+    """The event for the car with compliance off, then on (started from the rigid optimum);
+    ``options`` (``max_time``, ...) go to :func:`mintime.run.run`."""
     rigid = run(event, spec.with_values(compliance=False), intervals, progress,
-                untimed_weight=untimed_weight)
+                untimed_weight=untimed_weight, **options)
     compliant = run(event, spec.with_values(compliance=True), intervals, progress,
-                    start=rigid.solution, untimed_weight=untimed_weight)
+                    start=rigid.solution, untimed_weight=untimed_weight, **options)
     return {"rigid": rigid, "compliant": compliant}
 
 

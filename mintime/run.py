@@ -15,7 +15,7 @@ from mintime.errors import InputError, SolveError
 from mintime.guess import mirrored, speed_profile
 from ocp.model import Model
 from ocp.solution import Solution
-from ocp.solve import Solver
+from ocp.solve import FALLBACK_IPOPT, Solver
 from ocp.transcription import Problem, Transcription
 from tracks.events import Event
 from vehicle.context import G
@@ -55,6 +55,12 @@ class RunResult:
     elapsed_time: float
     timings: dict[str, float] = field(default_factory=dict)
     untimed_weight: float = 1.0
+
+
+def default_intervals(event: Event) -> int:
+    """Mesh intervals when the user gives none: the event's own figure, else one interval per
+    :data:`DEFAULT_SPACING` metres (at least 50)."""
+    return DEFAULT_INTERVALS.get(event.name) or max(50, int(event.line.length / DEFAULT_SPACING))
 
 
 def make_mesh(event: Event, intervals: int) -> np.ndarray:
@@ -127,6 +133,8 @@ def _guess(event: Event, spec: VehicleSpec, mu: float):
     t = np.concatenate([[0.0], np.cumsum(ds * 2 / (v[1:] + v[:-1]))])
     xi = np.concatenate([[0.0], np.cumsum((k_s - kappa)[1:] * ds)])
     n = np.concatenate([[0.0], np.cumsum(xi[1:] * ds)])
+    if line.closed:
+        xi, n = _periodic(s, xi), _periodic(s, n)
     a_x = np.gradient(v**2 / 2, s)
     steer = spec["wheelbase"] * k_s * spec["steering_arm"] / spec["c_factor"]
     table = {"v_x": v, "psi_dot": v * k_s, "t": t, "xi": xi, "n": n, "a_y": v**2 * k_s,
@@ -137,6 +145,18 @@ def _guess(event: Event, spec: VehicleSpec, mu: float):
     def guess(x):
         return {k: np.interp(x, s, val) for k, val in table.items()}
     return guess
+
+
+def _periodic(s: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``values`` less the linear drift that makes them end where they start (a closed lap).
+
+    The heading and offset integrated from the smoothed curvature drift over a lap (FSG: n ends
+    0.55 m from where it started), so the guess broke the periodicity constraints; IPOPT then
+    began far from feasible in the slowest corner and on FSG at 103 intervals lost itself there
+    (Infeasible_Problem_Detected after 389 iterations; with the drift removed 55 iterations,
+    issue 10).  The drift is spread evenly: the slope it adds (FSG: 0.002 rad) is negligible.
+    """
+    return values - (values[-1] - values[0]) * (s - s[0]) / (s[-1] - s[0])
 
 
 def _drive(spec: VehicleSpec, mu: float):
@@ -234,34 +254,86 @@ def _mirror_check(event: Event, problem: Problem, solver: Solver, sol: Solution)
     return best
 
 
+# Wall-clock limit of one IPOPT solve [s] (``--max-time``): the default events take seconds and
+# a 2.3 km track about a minute alone on 2 cores, but several times that on a loaded machine
+# (FSG at 260 intervals: 237 s at load 12); past 10 minutes a solve is not worth waiting for.
+MAX_TIME_S = 600.0
+
+# IPOPT statuses after which the fallback strategy is not tried: out of time, or stopped.
+NO_RETRY = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded", "User_Requested_Stop")
+
+
+def _fallback(solver: Solver, sol: Solution) -> Solution:
+    """Solve again from the first guess with :data:`ocp.solve.FALLBACK_IPOPT` after a first
+    attempt that did not converge; ``stats['fallback']`` records both attempts."""
+    first = {"status": sol.stats["status"], "iterations": sol.stats["iterations"],
+             "solve_time_s": sol.stats["solve_time_s"]}
+    again = solver.with_options(FALLBACK_IPOPT)
+    second = again.solve()
+    second.stats["fallback"] = {"first": first, "options": dict(FALLBACK_IPOPT),
+                                "build_time_s": again.build_time_s,
+                                "success": second.stats["success"]}
+    second.stats["solve_time_s"] += first["solve_time_s"]
+    second.stats["iterations"] += first["iterations"]
+    return second
+
+
+def _failure_hint(sol: Solution, max_time: float) -> str:
+    """What to try after a failed solve, for the way it failed."""
+    status = sol.stats["status"]
+    if status == "Maximum_WallTime_Exceeded":
+        return (f"the solve ran past --max-time {max_time:g} s. Give a larger --max-time, or "
+                "fewer --intervals for a first look; if the iterations were not progressing, "
+                "check the vehicle file for an implausible value")
+    tried = " (the adaptive-barrier fallback was tried too)" if "fallback" in sol.stats else ""
+    return (f"no strategy converged{tried}. Check the vehicle file for an implausible value "
+            "(e.g. too little grip, power or steering lock for the event's tightest corner), "
+            "switch effects off in [effects] to find the cause, or try a different --intervals "
+            "(a mesh that resolves the tightest corner: nodes every 1-2 m there)")
+
+
 def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=None,
         ipopt: dict | None = None, start: Solution | None = None,
-        untimed_weight: float = 1.0) -> RunResult:
+        untimed_weight: float = 1.0, max_time: float = MAX_TIME_S,
+        fallback: bool = True) -> RunResult:
     """Solve ``event`` for ``spec``; raise :class:`SolveError` if IPOPT did not converge.
 
     ``start``: an earlier solution of the same event to start from (e.g. the rigid car's for the
     compliant one); the barrier then starts small (``mu_init`` 1e-4), as the guess is close.
-    ``untimed_weight``: see :func:`make_problem`.
+    ``untimed_weight``: see :func:`make_problem`.  ``max_time``: wall-clock limit of each IPOPT
+    solve [s].  ``fallback``: after a first attempt that does not converge, solve again with
+    :data:`ocp.solve.FALLBACK_IPOPT` (recorded in ``solution.stats['fallback']``).
+    ``timings``: ``build_s`` everything before IPOPT starts (model, transcription, compiling or
+    loading the derivatives), ``solve_s`` IPOPT, ``total_s`` the whole call.
     """
+    if not max_time > 0:
+        raise InputError(f"--max-time {max_time!r} must be a positive number of seconds")
     t0 = time.perf_counter()
-    n = intervals or DEFAULT_INTERVALS.get(event.name) or \
-        max(50, int(event.line.length / DEFAULT_SPACING))
+    n = intervals or default_intervals(event)
     model = build_spatial(spec)
     problem = make_problem(event, spec, model, n, untimed_weight)
+    ipopt = {"max_wall_time": float(max_time), **(ipopt or {})}
     if start is not None:
         problem.guess = guess_from(start)
-        ipopt = {"mu_init": 1e-4, **(ipopt or {})}
+        ipopt = {"mu_init": 1e-4, **ipopt}
     solver = Solver(Transcription(problem), ipopt, progress)
+    build_s = time.perf_counter() - t0
     sol = solver.solve()
+    if not sol.stats["success"] and fallback and sol.stats["status"] not in NO_RETRY:
+        if progress is not None:
+            progress.write(f"  IPOPT: {sol.stats['status']} after {sol.stats['iterations']} "
+                           "iterations; solving again with the adaptive barrier "
+                           "(mu_strategy adaptive)\n")
+        sol = _fallback(solver, sol)
+        build_s += sol.stats["fallback"]["build_time_s"]
     if sol.stats["success"] and event.mirror is not None:
         sol = _mirror_check(event, problem, solver, sol)
     if not sol.stats["success"]:
         raise SolveError(
             f"IPOPT did not converge on {event.name!r}: {sol.stats['status']} after "
-            f"{sol.stats['iterations']} iterations. No result was written. Hint: try more "
-            "--intervals, check the vehicle file for an implausible value (e.g. too little "
-            "grip or power for the event), or switch effects off in [effects] to find the cause.")
+            f"{sol.stats['iterations']} iterations. No result was written. Hint: "
+            f"{_failure_hint(sol, max_time)}.")
     laps = lap_times(event, sol)
-    timings = {"build_s": solver.build_time_s, "solve_s": sol.stats["solve_time_s"],
+    timings = {"build_s": build_s, "solve_s": sol.stats["solve_time_s"],
                "total_s": time.perf_counter() - t0}
     return RunResult(event, spec, sol, laps, score(event, laps), timings, untimed_weight)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from typing import Callable
@@ -32,6 +33,26 @@ DEFAULT_IPOPT = {
     "print_level": 0,
     "sb": "yes",
 }
+
+# The second strategy, tried when the first ends without converging (see mintime.run): the
+# adaptive barrier (quality-function mu oracle, Nocedal, Waechter & Waltz 2009) lets mu rise again
+# after a step into a poorly conditioned region instead of pressing on at a fixed mu; it is slower
+# on the regular cases (see above) but recovers the few the monotone barrier loses.
+FALLBACK_IPOPT = {"mu_strategy": "adaptive"}
+
+# Threads of the BLAS / OpenMP runtime in casadi's MUMPS: 1 unless the user set them.  On these
+# banded KKT systems extra threads give the same wall time and spin: ~6 s of system CPU per 8 s
+# solve on 2 cores (issue 10; bench/bench_solve.py --threads measures it).  Read by the runtime
+# when IPOPT's plugin is first loaded, so set before the first nlpsol.
+THREADS_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def limit_threads(threads: int | None = None) -> None:
+    """Set the BLAS/OpenMP thread count for the solver's linear algebra (default: the
+    ``MINTIME_THREADS`` environment variable, else 1) unless the user has set it already."""
+    value = str(threads or os.environ.get("MINTIME_THREADS", "1"))
+    for name in THREADS_ENV:
+        os.environ.setdefault(name, value)
 
 
 class _Progress(ca.Callback):
@@ -106,19 +127,29 @@ class Solver:
         Stream for a one-line progress display (``sys.stderr``), or None for silence.
     """
 
-    def __init__(self, tr: Transcription, ipopt: dict | None = None, progress=None):
+    def __init__(self, tr: Transcription, ipopt: dict | None = None, progress=None,
+                 derivatives: dict | None = None):
+        t0 = time.perf_counter()
+        limit_threads()
         self.tr = tr
-        opts = {"ipopt": {**DEFAULT_IPOPT, **(ipopt or {})}, "print_time": False,
-                "calc_lam_p": False, **structured_derivatives(tr, tr.interval)}
+        self.ipopt = {**DEFAULT_IPOPT, **(ipopt or {})}
+        self.derivatives = derivatives or structured_derivatives(tr, tr.interval)
+        opts = {"ipopt": self.ipopt, "print_time": False, "calc_lam_p": False,
+                **self.derivatives}
         self._progress = None
         if progress is not None:
             self._progress = _Progress(tr.V.numel(), tr.g.numel(), tr.P.numel(), progress)
             opts["iteration_callback"] = self._progress
-        t0 = time.perf_counter()
+        self.progress_stream = progress
         nlp = {"x": tr.V, "p": tr.P, "f": tr.f, "g": tr.g}
         self.nlp = ca.nlpsol("mintime", "ipopt", nlp, opts)
-        self.build_time_s = time.perf_counter() - t0
+        self.build_time_s = time.perf_counter() - t0   # derivatives (compile/load) and nlpsol
         self._out = self._output_function()
+
+    def with_options(self, ipopt: dict) -> "Solver":
+        """A solver of the same transcription with IPOPT options ``ipopt`` changed (the
+        derivative Functions, compiled or loaded already, are shared)."""
+        return Solver(self.tr, {**self.ipopt, **ipopt}, self.progress_stream, self.derivatives)
 
     def _output_function(self) -> Callable:
         m = self.tr.problem.model

@@ -1,0 +1,105 @@
+"""Benchmark of the default solves: skid-pad, compliant skid-pad, acceleration, FSG at the
+default mesh: median build, IPOPT and total time, iterations, and the CPU time (user and system)
+of the whole process, per BLAS/OpenMP thread count.
+
+Usage::
+
+    python bench/bench_solve.py [--cases skidpad,compliant,acceleration,fsg] [--repeats 3]
+                                [--threads 1,2] [--out bench/solve.json]
+
+Every run is a fresh process (``--child``), so its CPU time (``resource.getrusage`` of the
+child: user and system seconds, threads included) is the solve's alone; the thread count is set
+in the child's environment (``OMP_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS``), which
+:func:`ocp.solve.limit_threads` leaves alone when set.  The compiled derivative cache is warmed by
+one untimed run per case first.  Times on a shared machine are upper bounds: quote the load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+FSG = "/work/shared/data/tracks/fssim/FSG.yaml"
+CASES = {"skidpad": ("skidpad", False), "compliant": ("skidpad", True),
+         "acceleration": ("acceleration", False), "fsg": (FSG, False)}
+
+
+def child(case: str) -> None:
+    """Solve ``case`` once at its default mesh and print the figures as JSON."""
+    t0 = time.perf_counter()
+    from mintime.run import run
+    from tracks.events import get_event
+    from vehicle.model import load
+    name, compliant = CASES[case]
+    spec = load()
+    if compliant:
+        from mintime.compare import solve_both
+        r = solve_both(get_event(name), spec)["compliant"]
+    else:
+        r = run(get_event(name), spec)
+    st = r.solution.stats
+    print(json.dumps({"build_s": r.timings["build_s"], "ipopt_s": st["solve_time_s"],
+                      "total_s": r.timings["total_s"], "process_s": time.perf_counter() - t0,
+                      "iterations": st["iterations"], "intervals": len(r.solution.mesh) - 1,
+                      "time_s": r.elapsed_time, "fallback": "fallback" in st}))
+
+
+def measure(case: str, threads: int) -> dict:
+    """One child run: its JSON plus wall, user and system CPU seconds."""
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, __file__, "--child", case], env=env,
+                          capture_output=True, text=True, check=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    row = json.loads(done.stdout.strip().splitlines()[-1])
+    row.update(wall_s=wall, user_s=after.ru_utime - before.ru_utime,
+               sys_s=after.ru_stime - before.ru_stime)
+    return row
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", default=",".join(CASES))
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--threads", default="1")
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.child:
+        child(a.child)
+        return 0
+    cases, threads = a.cases.split(","), [int(t) for t in a.threads.split(",")]
+    table = []
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (upper bounds)")
+    print(f"{'case':<13}{'thr':>4}{'N':>5}{'iter':>6}{'build s':>9}{'IPOPT s':>9}{'total s':>9}"
+          f"{'wall s':>8}{'user s':>8}{'sys s':>7}  time [s]")
+    for case in cases:
+        measure(case, threads[0])                       # warm the compiled-code cache
+        for t in threads:
+            rows = [measure(case, t) for _ in range(a.repeats)]
+            med = {k: statistics.median(r[k] for r in rows) for k in
+                   ("build_s", "ipopt_s", "total_s", "wall_s", "user_s", "sys_s", "iterations")}
+            med.update(case=case, threads=t, intervals=rows[0]["intervals"],
+                       time_s=rows[0]["time_s"], fallback=any(r["fallback"] for r in rows),
+                       runs=len(rows))
+            table.append(med)
+            print(f"{case:<13}{t:>4}{med['intervals']:>5}{med['iterations']:>6.0f}"
+                  f"{med['build_s']:>9.2f}{med['ipopt_s']:>9.2f}{med['total_s']:>9.2f}"
+                  f"{med['wall_s']:>8.1f}{med['user_s']:>8.1f}{med['sys_s']:>7.1f}  "
+                  f"{med['time_s']:.4f}{'  (fallback)' if med['fallback'] else ''}", flush=True)
+    if a.out:
+        a.out.write_text(json.dumps({"load": os.getloadavg(), "rows": table}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""Steadier solves (issue 10): the FSG hairpin failure, mesh sweeps through tight hairpins, the
+fallback strategy, the wall-clock guard and the reported build time.
+
+A handful of meshes only (the CI budget); the full sweeps from 80 to 260 intervals are
+``bench/bench_mesh.py FSG.yaml`` and ``bench/bench_mesh.py hairpin`` (figures in the README).
+"""
+
+import io
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mintime.run as runner
+import ocp.solve
+from mintime import report
+from mintime.cli import format_table, main
+from mintime.errors import InputError, SolveError
+from mintime.run import run
+from tracks.events import acceleration, get_event
+from vehicle.model import load
+
+sys.path.insert(0, str(Path(__file__).parent))
+from hairpin import HAIRPIN_RADIUS, hairpin_event  # noqa: E402
+
+FSG = Path("/work/shared/data/tracks/fssim/FSG.yaml")
+
+# Mesh convergence: the time changes by < 0.1 % between meshes from 80 to 260 intervals (the
+# criterion of issue 10; collocation of degree 3 converges fast, so the meshes here agree to
+# ~0.06 % at worst: hairpin 80 -> 160 intervals 12.5055 -> 12.4985 s).
+MESH_RTOL = 1e-3
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return load()
+
+
+@pytest.fixture(scope="module")
+def fsg_103(spec):
+    """The mesh that failed (Infeasible_Problem_Detected after 389-535 iterations)."""
+    return run(get_event(str(FSG)), spec, 103, fallback=False)
+
+
+def test_fsg_103_converges_without_fallback(fsg_103, spec):
+    """The root cause was the first guess (n and xi drifting over the lap, breaking
+    periodicity): it converges at 103 intervals with the default strategy alone, to the time of
+    a finer mesh within MESH_RTOL."""
+    assert fsg_103.solution.stats["success"] and "fallback" not in fsg_103.solution.stats
+    finer = run(get_event(str(FSG)), spec, 155, fallback=False)
+    assert fsg_103.elapsed_time == pytest.approx(finer.elapsed_time, rel=MESH_RTOL)
+
+
+def test_closed_guess_is_periodic(spec):
+    """The guess of a closed lap ends where it starts in the offset and heading (it drifted by
+    0.55 m in n on FSG, violating the periodicity constraint), and its slope changed by no more
+    than the drift over the lap (the kinematics the guess follows are kept)."""
+    ev = get_event(str(FSG))
+    guess = runner._guess(ev, spec, runner.GUESS_MU)
+    ends = guess(np.array([0.0, ev.line.length]))
+    for name in ("n", "xi"):
+        assert ends[name][0] == pytest.approx(ends[name][1], abs=1e-9), name   # round-off
+    s = np.linspace(0.0, ev.line.length, 4001)
+    raw = runner._periodic(s, np.linspace(0.0, 0.55, 4001))     # a pure drift is removed whole
+    assert np.abs(raw).max() < 1e-12
+
+
+def test_hairpin_track_geometry():
+    """The test track closes (pose after one lap = start, +360 deg) and its tightest radius is
+    the hairpin's: both from the segments, independent of the solver."""
+    line = hairpin_event().line
+    x, y, psi = line.pose(np.array([0.0, line.length - 1e-9]))
+    assert abs(x[1] - x[0]) < 1e-6 and abs(y[1] - y[0]) < 1e-6      # m: closes to round-off
+    assert psi[1] - psi[0] == pytest.approx(2 * np.pi, abs=1e-9)
+    s = np.linspace(0, line.length, 5001)
+    assert 1 / np.abs(line.curvature(s)).max() == pytest.approx(HAIRPIN_RADIUS)
+
+
+@pytest.mark.parametrize("coarse,fine", [(80, 160)])
+def test_hairpin_mesh_sweep(spec, coarse, fine):
+    """A R 4.5 m hairpin on a closed lap: both meshes converge without the fallback, to the
+    same time within MESH_RTOL; the hairpin is driven slower than the point-mass limit of the
+    centreline would allow at full width and faster than walking pace (no spurious low-speed
+    optimum: 5 m/s)."""
+    ev = hairpin_event()
+    a = run(ev, spec, coarse, fallback=False)
+    b = run(ev, spec, fine, fallback=False)
+    assert a.elapsed_time == pytest.approx(b.elapsed_time, rel=MESH_RTOL)
+    assert min(b.solution["v_x"]) > 5.0
+
+
+# ------------------------------------------------------------------------ the fallback
+@pytest.fixture(scope="module")
+def accel_reference(spec):
+    return run(acceleration(), spec, 30)
+
+
+def test_fallback_recovers_and_is_reported(monkeypatch, spec, accel_reference):
+    """A first attempt that cannot converge (5 iterations) is solved again with the fallback
+    strategy (here given room to converge), which reaches the same optimum as an ordinary solve
+    (1e-6 relative: both converge to tol 1e-8); the progress stream, the table and summary.json
+    say so."""
+    monkeypatch.setattr(runner, "FALLBACK_IPOPT", {"mu_strategy": "adaptive", "max_iter": 1000})
+    monkeypatch.setitem(ocp.solve.DEFAULT_IPOPT, "max_iter", 5)
+    stream = io.StringIO()
+    result = run(acceleration(), spec, 30, progress=stream)
+    assert "solving again with the adaptive barrier" in stream.getvalue()
+    info = report.summary(result)
+    assert "first attempt Maximum_Iterations_Exceeded" in format_table(result, Path("x"), info)
+    fb = json.loads(json.dumps(info))["solver_fallback"]          # JSON-serialisable
+    assert fb["first"]["status"] == "Maximum_Iterations_Exceeded" and fb["success"]
+    assert fb["first"]["iterations"] == 5 and fb["options"]["mu_strategy"] == "adaptive"
+    assert result.elapsed_time == pytest.approx(accel_reference.elapsed_time, rel=1e-6)
+
+
+def test_no_fallback_in_the_default_configuration(accel_reference):
+    assert "fallback" not in accel_reference.solution.stats
+
+
+def test_failure_after_fallback_hint(monkeypatch, spec):
+    """When both strategies fail the message says the fallback was tried and does not send the
+    user to more --intervals first."""
+    monkeypatch.setitem(ocp.solve.DEFAULT_IPOPT, "max_iter", 2)
+    with pytest.raises(SolveError, match=r"no strategy converged \(the adaptive-barrier "
+                                         r"fallback was tried too\)") as err:
+        run(acceleration(), spec, 10)
+    assert not str(err.value).split("Hint: ")[1].startswith("try more")
+
+
+# ------------------------------------------------------------------------ wall-clock guard
+def test_max_time_stops_with_a_hint(spec):
+    """A wall-clock limit far below the solve's time stops IPOPT (no retry: no time left)."""
+    with pytest.raises(SolveError, match=r"Maximum_WallTime_Exceeded.*--max-time 0\.001 s"):
+        run(acceleration(), spec, 10, max_time=1e-3)
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan")])
+def test_max_time_must_be_positive(spec, value):
+    with pytest.raises(InputError, match=r"--max-time .* must be a positive number of seconds"):
+        run(acceleration(), spec, 10, max_time=value)
+
+
+@pytest.mark.parametrize("value", ["0", "abc", "1e9"])
+def test_max_time_option_exit_2(capsys, value):
+    code = main(["solve", "acceleration", "--max-time", value])
+    err = capsys.readouterr().err
+    assert code == 2 and "--max-time" in err and "must be a number of seconds" in err
+
+
+# ------------------------------------------------------------------------ timings, threads
+def test_build_time_covers_everything_before_ipopt(accel_reference):
+    """build_s (model, transcription, derivatives, nlpsol) and solve_s are disjoint parts of
+    total_s, and build_s includes more than the nlpsol call alone (the model build)."""
+    t = accel_reference.timings
+    assert t["build_s"] + t["solve_s"] <= t["total_s"]
+    assert t["build_s"] > 0 and t["total_s"] - t["build_s"] - t["solve_s"] < 0.5 * t["total_s"]
+
+
+def test_thread_count_default_and_user_setting(monkeypatch):
+    """1 thread unless set: MINTIME_THREADS, and a user's own OMP_NUM_THREADS wins."""
+    for name in ocp.solve.THREADS_ENV + ("MINTIME_THREADS",):
+        monkeypatch.delenv(name, raising=False)
+    ocp.solve.limit_threads()
+    assert all(os.environ[n] == "1" for n in ocp.solve.THREADS_ENV)
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS")
+    monkeypatch.setenv("MINTIME_THREADS", "3")
+    ocp.solve.limit_threads()
+    assert os.environ["OMP_NUM_THREADS"] == "2" and os.environ["OPENBLAS_NUM_THREADS"] == "3"
