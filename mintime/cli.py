@@ -33,6 +33,7 @@ INTERVALS_MIN, INTERVALS_MAX = 10, 5000
 # Commands that live in their own module: name -> module exposing ``add_command(sub)`` (adds its
 # subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
 COMMANDS: dict[str, str] = {
+    "sensitivities": "mintime.sensitivities",
     "sweep": "mintime.sweep",
     "envelope": "mintime.envelope",
 }
@@ -190,6 +191,10 @@ def _add_correlate(sub) -> None:
     cor.add_argument("--rank", action="store_true",
                      help="rank the candidate physical effects by a score test (which value of "
                           "the car, changed, would explain the residual best)")
+    cor.add_argument("--add", metavar="EFFECT", default=None,
+                     help="fit this candidate effect's magnitude, print the error before and "
+                          "after, and write OUT/vehicle_fitted.toml (your file with the fitted "
+                          "value); implies --rank")
     cor.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
@@ -448,18 +453,9 @@ def format_correlation(corr, spec, out_dir: Path | None) -> str:
         lines.append("  where in the envelope (worst first; all in correlate.json):")
         lines += [f"    {f}" for f in corr.findings[:8]]
     if corr.candidates:
-        lines.append("  candidate effects, ranked by score statistic (chi^2 drop of freeing it, "
-                     "first order; no refit):")
-        lines.append(f"    {'':3}{'effect':<22}{'statistic':>11}{'file value':>13}"
-                     f"{'one-step value':>16}  look-alikes")
-        for r in corr.candidates[:8]:
-            mark = "*" if r["significant"] else " "
-            lines.append(f"    {r['rank']:>2}{mark}{r['name']:<22}{r['statistic']:>11.1f}"
-                         f"{r['value']:>13.4g}{r['magnitude_one_step']:>10.4g} +-"
-                         f"{r['stderr']:<6.2g} {', '.join(r['look_alikes']) or '-'}")
-        lines.append(f"    * above the significance level (alpha {corr.options.alpha:g}, "
-                     f"Bonferroni over {len(corr.candidates)}: statistic > "
-                     f"{corr.candidates[0]['critical']:.1f})")
+        lines += format_candidates(corr)
+    if corr.added:
+        lines += format_added(corr)
     st = fit.stats
     lines.append(f"  solver                         {st['status']}, {st['iterations']} "
                  f"iterations, IPOPT {st['solve_time_s']:.1f} s, total "
@@ -467,6 +463,49 @@ def format_correlation(corr, spec, out_dir: Path | None) -> str:
     if out_dir is not None:
         lines.append(f"  results                        {out_dir}/")
     return "\n".join(lines)
+
+
+def format_candidates(corr) -> list[str]:
+    """The ranking (score statistic: first-order chi^2 drop, no refit), the refits of the top
+    candidates (magnitude, 95 % interval, chi^2 drop) and the verdict."""
+    lines = ["  candidate effects, ranked by score statistic (first-order chi^2 drop of freeing "
+             "it), the top ones refitted:",
+             f"    {'':3}{'effect':<22}{'statistic':>10}{'file value':>12}{'refit value':>13}"
+             f"{'95 % interval':>24}{'chi^2 drop':>12}  look-alikes"]
+    for r in corr.candidates[:8]:
+        f = r.get("refit") or {}
+        mark = "*" if f.get("significant") else " "
+        if f.get("converged"):
+            lo, hi = f["ci95"]
+            fit = (f"{f['magnitude']:>13.4g}{lo:>13.4g} ..{hi:>9.4g}{f['chi2_drop']:>12.1f}"
+                   + (" (limit)" if f["on_limit"] else ""))
+        elif f:
+            fit = f"{'not converged: ' + f['status']:>62}"
+        else:
+            fit = f"{'(one step ' + format(r['magnitude_one_step'], '.4g') + ')':>37}{'':>25}"
+        lines.append(f"    {r['rank']:>2}{mark}{r['name']:<22}{r['statistic']:>10.1f}"
+                     f"{r['value']:>12.4g}{fit}  {', '.join(r['look_alikes']) or '-'}")
+    v = corr.verdict
+    if v:
+        lines.append(f"    * significant: {v['rule']}")
+        lines.append(f"  verdict: {v['text']}")
+    return lines
+
+
+def format_added(corr) -> list[str]:
+    """``--add``: the fitted value and the error per channel before and after."""
+    a = corr.added
+    lines = [f"  added {a['name']}: {a['parameter']} = {a['magnitude']:.5g} (95 % "
+             f"{a['ci95'][0]:.4g} .. {a['ci95'][1]:.4g}), chi^2 drop {a['chi2_drop']:.1f}, "
+             f"chi^2/dof {corr.fit.chi2_per_dof:.3f} -> {a['chi2_per_dof_after']:.3f}",
+             f"    {'channel':<24}{'NRMSE before':>14}{'after':>10}{'error/sigma after':>20}"]
+    for ch, before in a["nrmse_before"].items():
+        after = a["nrmse_after"].get(ch, float("nan"))
+        lines.append(f"    {ch:<24}{100 * before:>12.2f} %{100 * after:>8.2f} %"
+                     f"{a['rms_over_sigma_after'].get(ch, float('nan')):>20.2f}")
+    lines.append(f"  written: vehicle_fitted.toml (your vehicle file with {a['parameter']} set; "
+                 "correlate it again to see the next candidate)")
+    return lines
 
 
 def corr_unit(channel: str) -> str:
@@ -488,7 +527,8 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
             raise InputError(f"--sigma {k}={v!r} must be a number [SI]")
     options = cor.Options(mesh_rate=args.mesh_rate, min_speed=args.min_speed,
                           threshold=args.threshold, min_duration=args.min_duration,
-                          sigma=sigma, offsets=not args.no_offsets, candidates=args.rank)
+                          sigma=sigma, offsets=not args.no_offsets,
+                          candidates=args.rank or args.add is not None, add=args.add)
     options.check()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"
     from mintime.report import check_out_dir

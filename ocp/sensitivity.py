@@ -1,0 +1,297 @@
+"""Parametric sensitivity of a solved NLP: d phi(x*(p), p) / dp at the optimum.
+
+For the NLP ``min f(x, p)  s.t.  lbg <= g(x, p) <= ubg,  lbx <= x <= ubx`` solved at ``p`` with
+optimum ``x*`` and multipliers ``lam_g``, ``lam_x`` (CasADi's convention: positive at an upper
+bound), the optimum moves with ``p`` so that the KKT conditions stay satisfied on the active set
+(Fiacco 1976, *Sensitivity analysis for nonlinear programming using penalty methods*, Math.
+Programming 10; Büskens & Maurer 2001, *Sensitivity analysis and real-time optimization of
+parametric nonlinear programming problems*; the method of sIPOPT, Pirnay, López-Negrete &
+Biegler 2012, Math. Prog. Comp. 4):
+
+    [ H   A^T ] [ dx/dp   ]      [ d(grad_x L)/dp ]
+    [ A   0   ] [ dlam/dp ]  = - [ d c_A / dp     ]
+
+with ``L = f + lam_g' g`` the Lagrangian, ``H`` its Hessian in ``x``, ``c_A`` the equality rows
+and the active inequality rows of ``g`` (``A`` their Jacobian), and the variables at an active
+(or fixed) bound held (``dx = 0`` there).  For a scalar (or a few) ``phi(x, p)`` the adjoint form
+needs one solve whatever the number of parameters: solve ``K y = [phi_x; 0]`` (``K`` is
+symmetric), then
+
+    d phi / dp = phi_p - d/dp [ y_x' grad_x L(x*, lam*, p) + y_c' c_A(x*, p) ]
+
+where the bracket is differentiated at fixed ``x*``, ``lam*``, ``y`` (a forward-over-reverse
+second derivative: one sweep for all parameters).  The derivative is exact for the NLP (not a
+finite difference) where the active set does not change with ``p`` (strict complementarity);
+at a weakly active constraint it is the one-sided derivative of the side the active set names.
+
+Active set: IPOPT is an interior-point method, so no bound is met exactly.  A bound (or an
+inequality row) is taken as active when its multiplier is larger than its distance to the bound
+(``|lam| > active_ratio * distance``, both in the NLP's own scaling).  At IPOPT's optimum the
+product of the two is the final barrier parameter (~1e-9 at ``tol`` 1e-8), so a strongly active
+bound has ``|lam| >> distance`` and an inactive one ``|lam| << distance``; only weakly active ones
+(both ~sqrt(mu)) are ambiguous, and their count is reported (:attr:`KKTSensitivity.weak`).
+
+This module knows nothing of vehicles (``ocp`` never imports ``vehicle``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+# IPOPT's default bound_relax_factor: its barrier measures the distance to bounds moved out by
+# this fraction of max(1, |bound|).
+RELAX = 1e-8
+# An inequality row whose barrier compliance (distance / multiplier) exceeds this is decoupled
+# from the solution: left out of the KKT system (its multiplier's change is nil).
+DROP = 1e6
+SINGULAR = ("the KKT matrix at the optimum is singular: the optimum does not depend smoothly "
+            "on the parameters (a degenerate optimum)")
+
+# Margin of the "weakly active" count: multiplier and distance both below this (scaled NLP).
+WEAK = 1e-4
+
+
+@dataclass
+class NLPPoint:
+    """A solved NLP: the point and the bounds it was solved with (all in the NLP's variables).
+
+    Attributes
+    ----------
+    x, lam_x, lam_g : numpy.ndarray
+        Optimal primal values and multipliers (``Solution.warm`` holds the three).
+    p : numpy.ndarray
+        Parameter values of the solve.
+    lbx, ubx, lbg, ubg : numpy.ndarray
+        Bounds of the variables and of the constraints.
+    """
+
+    x: np.ndarray
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+
+def active_set(value: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+               active_ratio: float = 1.0) -> tuple[np.ndarray, np.ndarray, int]:
+    """Which bounds of ``value`` hold as equalities at an interior-point optimum.
+
+    Parameters
+    ----------
+    value, lam, lb, ub : numpy.ndarray
+        Values, their multipliers (positive at the upper bound) and bounds.
+    active_ratio : float
+        A bound is active when ``|lam| > active_ratio * distance to it``.
+
+    Returns
+    -------
+    fixed : numpy.ndarray of bool
+        Equal bounds (``lb == ub``): always held.
+    active : numpy.ndarray of bool
+        Inequalities whose bound on the multiplier's side is active.
+    weak : int
+        How many of the inequalities have multiplier and distance both below :data:`WEAK`.
+    """
+    value, lam = np.asarray(value, float), np.asarray(lam, float)
+    lb, ub = np.asarray(lb, float), np.asarray(ub, float)
+    fixed = lb == ub
+    with np.errstate(invalid="ignore"):
+        dist = np.where(lam > 0, ub - value, value - lb)
+    dist = np.where(np.isfinite(dist), np.maximum(dist, 0.0), np.inf)
+    active = ~fixed & (np.abs(lam) > active_ratio * dist)
+    weak = int(np.sum(~fixed & (np.abs(lam) < WEAK) & (dist < WEAK)))
+    return fixed, active, weak
+
+
+def _barrier_weight(value: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                    relax: float = RELAX) -> np.ndarray:
+    """IPOPT's primal-dual barrier weight ``Sigma = |lam| / distance`` of every bounded value:
+    the distance to the bound on the multiplier's side (positive: upper), relaxed as IPOPT
+    relaxes it (``bound_relax_factor``).  Zero where the multiplier is zero."""
+    value, lam = np.asarray(value, float), np.asarray(lam, float)
+    lb, ub = np.asarray(lb, float), np.asarray(ub, float)
+    with np.errstate(invalid="ignore"):
+        bound = np.where(lam > 0, ub, lb)
+        dist = np.where(lam > 0, ub - value, value - lb)
+    dist = dist + relax * np.maximum(1.0, np.abs(np.where(np.isfinite(bound), bound, 0.0)))
+    dist = np.where(np.isfinite(dist), np.maximum(dist, 1e-300), np.inf)
+    return np.abs(lam) / dist
+
+
+def _full_hessian(H: ca.DM) -> ca.DM:
+    """The symmetric matrix of a Hessian given by one triangle (or already full)."""
+    sp = H.sparsity()
+    if sp.is_triu() or sp.is_tril():
+        return H + H.T - ca.diag(ca.diag(H))
+    return H
+
+
+class KKTSensitivity:
+    """The KKT matrix of a solved NLP on its active set, factorised once; gives d phi/dp.
+
+    Parameters
+    ----------
+    x, p : casadi.MX or casadi.SX
+        The NLP's variable and parameter symbols.
+    f, g : casadi.MX or casadi.SX
+        Objective and constraints, expressions of ``x`` and ``p`` (as given to ``nlpsol``).
+    point : NLPPoint
+        The optimum and the bounds it was solved with.
+    jac_g, hess_lag : casadi.Function, optional
+        The NLP's own ``jac_g(x, p) -> (g, jac_g_x)`` and ``hess_lag(x, p, lam_f, lam_g) ->
+        hess`` (one triangle or full), as given to ``nlpsol`` (e.g. the structured ones of
+        :func:`ocp.derivatives.structured_derivatives`); derived from ``f``, ``g`` if omitted.
+    active_ratio : float
+        See :func:`active_set`.
+
+    Raises
+    ------
+    ValueError
+        If the sizes of ``point`` do not match the NLP, or the KKT matrix is singular (no
+        unique sensitivity: e.g. a constraint redundant on the active set).
+    """
+
+    def __init__(self, x, p, f, g, point: NLPPoint, jac_g: ca.Function | None = None,
+                 hess_lag: ca.Function | None = None, active_ratio: float = 1.0,
+                 relax: float = RELAX, drop: float = DROP):
+        self.x_sym, self.p_sym, self.f, self.g = x, p, f, g
+        self.point = pt = point
+        self.n, self.m, self.np = x.numel(), g.numel(), p.numel()
+        self._check_sizes()
+        xf, active_x, weak_x = active_set(pt.x, pt.lam_x, pt.lbx, pt.ubx, active_ratio)
+        gval = self._g_value()
+        gf, active_g, weak_g = active_set(gval, pt.lam_g, pt.lbg, pt.ubg, active_ratio)
+        sigma_x = _barrier_weight(pt.x, pt.lam_x, pt.lbx, pt.ubx, relax)
+        with np.errstate(divide="ignore"):
+            d_g = 1.0 / _barrier_weight(gval, pt.lam_g, pt.lbg, pt.ubg, relax)
+        d_g[gf] = 0.0
+        self.held = xf                                  # fixed variables: dx = 0
+        self.rows = np.flatnonzero(d_g <= drop)         # rows that bind (the rest decouple)
+        self.free = np.flatnonzero(~self.held)
+        self.weak = weak_x + weak_g
+        self.counts = {"variables": self.n, "fixed": int(xf.sum()),
+                       "active_bounds": int(active_x.sum()), "constraints": self.m,
+                       "equality_rows": int(gf.sum()), "active_rows": int(active_g.sum()),
+                       "kept_rows": len(self.rows), "weakly_active": self.weak}
+        keep = np.zeros(self.m, bool)
+        keep[self.rows] = True
+        self.lam = np.where(keep, pt.lam_g, 0.0)        # decoupled rows carry no multiplier
+        H, A = self._matrices(jac_g, hess_lag)
+        W, R = self.free.tolist(), self.rows.tolist()
+        H = H[W, W] + ca.DM(ca.Sparsity.diag(len(W)), sigma_x[self.free])
+        D = ca.DM(ca.Sparsity.diag(len(R)), -d_g[self.rows])
+        self.K = ca.sparsify(ca.blockcat([[H, A[R, W].T], [A[R, W], D]]))
+        self._lin = ca.Linsol("sensitivity_kkt", "qr", self.K.sparsity())
+        try:
+            self._lin.sfact(self.K)
+            self._lin.nfact(self.K)
+        except RuntimeError:
+            raise ValueError(SINGULAR) from None
+        self._mixed = None
+
+    def _check_sizes(self) -> None:
+        pt = self.point
+        for name, size in (("x", self.n), ("lam_x", self.n), ("lbx", self.n), ("ubx", self.n),
+                           ("lam_g", self.m), ("lbg", self.m), ("ubg", self.m), ("p", self.np)):
+            if np.asarray(getattr(pt, name)).size != size:
+                raise ValueError(f"NLPPoint.{name} has {np.asarray(getattr(pt, name)).size} "
+                                 f"values; the NLP has {size}")
+
+    def _g_value(self) -> np.ndarray:
+        fn = ca.Function("sens_g", [self.x_sym, self.p_sym], [self.g])
+        return np.array(fn(self.point.x, self.point.p)).ravel()
+
+    def _matrices(self, jac_g, hess_lag) -> tuple[ca.DM, ca.DM]:
+        """Lagrangian Hessian (full, symmetric) and constraint Jacobian at the optimum."""
+        x, p, pt = self.x_sym, self.p_sym, self.point
+        if jac_g is None:
+            jac_g = ca.Function("sens_jac_g", [x, p], [self.g, ca.jacobian(self.g, x)])
+        if hess_lag is None:
+            lf, lg = type(x).sym("lam_f"), type(x).sym("lam_g", self.m)
+            hess = ca.hessian(lf * self.f + ca.dot(lg, self.g), x)[0]
+            hess_lag = ca.Function("sens_hess", [x, p, lf, lg], [hess])
+        A = ca.DM(jac_g(pt.x, pt.p)[1])
+        H = _full_hessian(ca.DM(hess_lag(pt.x, pt.p, 1.0, self.lam)))
+        return H, A
+
+    def _solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Solve ``K z = rhs`` (columns); ValueError if K is singular."""
+        z = np.array(self._lin.solve(self.K, ca.DM(rhs)))
+        resid = np.array(ca.mtimes(self.K, ca.DM(z))) - rhs
+        scale = 1.0 + np.max(np.abs(rhs))
+        if not np.all(np.isfinite(z)) or np.max(np.abs(resid), initial=0.0) > 1e-6 * scale:
+            raise ValueError(SINGULAR)
+        return z
+
+    def _mixed_function(self) -> ca.Function:
+        """``(x, p, lam, yx, yc) -> d/dp [yx' grad_x L + yc' g]`` at fixed x, lam, y."""
+        if self._mixed is None:
+            x, p = self.x_sym, self.p_sym
+            S = type(x)
+            lam, yx, yc = S.sym("lam", self.m), S.sym("yx", self.n), S.sym("yc", self.m)
+            lag = self.f + ca.dot(lam, self.g)
+            psi = ca.jtimes(lag, x, yx) + ca.dot(yc, self.g)
+            self._mixed = ca.Function("sens_mixed", [x, p, lam, yx, yc],
+                                      [ca.densify(ca.gradient(psi, p))])
+        return self._mixed
+
+    def gradient(self, phi: ca.Function) -> np.ndarray:
+        """Total derivative of ``phi(x, p)`` along the optimum: d phi(x*(p), p) / dp.
+
+        Parameters
+        ----------
+        phi : casadi.Function
+            Inputs ``(x, p)`` (the NLP's sizes), one output of ``k`` values (a column).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``k x np`` (a 1-D array of ``np`` values if ``k`` is 1).
+        """
+        if phi.n_in() != 2 or phi.numel_in(0) != self.n or phi.numel_in(1) != self.np:
+            raise ValueError(f"phi must be a Function of (x, p) with {self.n} and {self.np} "
+                             f"values; got inputs of {[phi.numel_in(i) for i in range(phi.n_in())]}")
+        pt = self.point
+        xs, ps = ca.MX.sym("x", self.n), ca.MX.sym("p", self.np)
+        out = phi(xs, ps)
+        d = ca.Function("sens_phi", [xs, ps], [ca.densify(ca.jacobian(out, xs)),
+                                              ca.densify(ca.jacobian(out, ps))])
+        phi_x, phi_p = (np.array(a) for a in d(pt.x, pt.p))
+        k = phi_x.shape[0]
+        rhs = np.vstack([phi_x[:, self.free].T, np.zeros((len(self.rows), k))])
+        z = self._solve(rhs)
+        mixed = self._mixed_function()
+        result = phi_p.copy()
+        for j in range(k):
+            yx = np.zeros(self.n)
+            yx[self.free] = z[:len(self.free), j]
+            yc = np.zeros(self.m)
+            yc[self.rows] = z[len(self.free):, j]
+            result[j] -= np.array(mixed(pt.x, pt.p, self.lam, yx, yc)).ravel()
+        return result[0] if k == 1 else result
+
+    def primal(self) -> np.ndarray:
+        """The whole primal sensitivity dx*/dp (``n x np``; zero rows at held variables).
+
+        One solve per parameter (the factorisation is shared); for a few scalar functions of
+        the optimum, :meth:`gradient` is cheaper.
+        """
+        x, p, pt = self.x_sym, self.p_sym, self.point
+        S = type(x)
+        lam = S.sym("lam", self.m)
+        grad_l = ca.gradient(self.f + ca.dot(lam, self.g), x)
+        blocks = ca.Function("sens_blocks", [x, p, lam],
+                             [ca.densify(ca.jacobian(grad_l, p)),
+                              ca.densify(ca.jacobian(self.g, p))])
+        lxp, gp = (np.array(a) for a in blocks(pt.x, pt.p, self.lam))
+        rhs = -np.vstack([lxp[self.free], gp[self.rows]])
+        z = self._solve(rhs)
+        dx = np.zeros((self.n, self.np))
+        dx[self.free] = z[:len(self.free)]
+        return dx
