@@ -337,3 +337,15 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     timings = {"build_s": build_s, "solve_s": sol.stats["solve_time_s"],
                "total_s": time.perf_counter() - t0}
     return RunResult(event, spec, sol, laps, score(event, laps), timings, untimed_weight)
+
+
+def _sensitivities(self: RunResult, active_ratio: float = 1.0):
+    """Sensitivities of this run's score to every parameter of its model (one KKT solve at the
+    optimum; see :func:`mintime.sensitivities.compute`): a
+    :class:`mintime.sensitivities.Sensitivities`, ``.gradient[name]`` in s per SI unit and
+    ``.ranked()`` by the effect of a realistic change."""
+    from mintime.sensitivities import compute
+    return compute(self, active_ratio)
+
+
+RunResult.sensitivities = _sensitivities   # added here to leave the class above untouched
