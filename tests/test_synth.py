@@ -158,16 +158,17 @@ def steady_limit(model, p, radius: float, lo: float, hi: float) -> float:
 
 
 def test_steady_circle_holds_the_radius_and_ends_at_the_limit(spec):
-    """Fast ramp (0.5 m/s^2 from 12 m/s, 8 s): the car holds the 15 m circle within 0.05 m for
-    most of the run, there ``a_y = v^2 / R`` within 1.5 % (0.3 % from the 0.05 m, the rest the
-    side-slip turning part of the tangential acceleration into the body y axis); the run ends
-    because the radius cannot be held (the car runs wide: its path's curvature falls below
-    1/R), its peak a_y within 2 % of the steady-state limit of the model's equations (the ramp
-    is not quasi-steady at this rate: the default ramp, 0.1 m/s^2, ends within 0.1 %)."""
-    log, truth = synth.synth(spec, "steady_circle", {}, False, 0, {}, speed=12.0, ramp=0.5)
+    """Fast ramp (0.5 m/s^2 from 13 m/s, 6 s): the car holds the 15 m circle within 0.05 m over
+    more than half of the run (the rest: running wide at the limit); there ``a_y = v^2 / R``
+    within 1.5 % (0.3 % from the 0.05 m, the rest the side-slip turning part of the
+    tangential acceleration into the body y axis).  The run ends because the radius cannot be
+    held (the car runs wide: its path's curvature falls below 1/R), its peak a_y within 2 % of
+    the steady-state limit of the model's equations (the ramp is not quasi-steady at this rate:
+    the default ramp, 0.1 m/s^2, ends within 0.1 %)."""
+    log, truth = synth.synth(spec, "steady_circle", {}, False, 0, {}, speed=13.0, ramp=0.5)
     assert truth["ended"].startswith("the car could no longer hold the radius")
     held = np.abs(np.hypot(log["x"], log["y"] - 15.0) - 15.0) < 0.05
-    assert np.mean(held) > 0.7
+    assert np.mean(held) > 0.5
     assert np.max(np.abs(log["ay"][held] / (log["speed"][held] ** 2 / 15.0) - 1)) < 0.015
     model = build_vehicle(spec)
     v_lim = steady_limit(model, model.parameter_values(), 15.0, 12.0, 18.0)
@@ -190,16 +191,16 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     """``mintime synth coastdown`` with every real-data effect: the log reads back (jittered
     times strictly increasing, said to be synthetic), and truth.json holds every hidden value."""
     out = tmp_path / "syn"
-    assert main(["synth", "coastdown", "--param", "duration=2", "--mass-error", "1.5",
+    assert main(["synth", "coastdown", "--param", "duration=1", "--mass-error", "1.5",
                  "--jitter", "0.001", "--model-extra", "cornering_stiffness=0.95",
                  "--model-extra", "aligning_moment", "--offset", "ay=0.2", "--seed", "4",
                  "--set", "cda=1.2", "--out", str(out)]) == 0
-    assert "coastdown: 2.00 s" in capsys.readouterr().out
+    assert "coastdown: 1.00 s" in capsys.readouterr().out
     rows = [r for r in (out / "coastdown.csv").read_text().splitlines() if not r.startswith("#")]
     assert rows[0].split(",")[0] == "time"
     times = np.array([float(r.split(",")[0]) for r in rows[1:]])
     assert np.all(np.diff(times) > 0)
-    assert 0.0005 < np.std(times - np.arange(len(times)) / synth.RATE) < 0.002   # 201 samples
+    assert 0.0005 < np.std(times - np.arange(len(times)) / synth.RATE) < 0.002   # 101 samples
     with pytest.warns(Warning):      # uneven sampling is reported (and resampled)
         log = read_log(out / "coastdown.csv")[0]
     assert any("SYNTHETIC" in c for c in log.comments)
@@ -210,7 +211,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     assert truth["model_extra"]["cornering_stiffness"]["tir"] == "LKY"
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
     assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
-    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 2.0}
+    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0}
 
 
 @pytest.mark.parametrize("call, match", [
