@@ -225,7 +225,7 @@ class Case:
 
 BAD_CELLS = ["nan", "inf", "-inf", "0", "-1", "1e400", "1" + "0" * 400, "abc", "", "1,5",
              "0x10", "1e-400", "--1", "1e308"]
-SCALES = [1.0, 1.0, 1.0, 1e-3, 1e3, 1e6, 1e300, 1e-300]
+SCALES = [1.0] * 6 + [1e-3, 1e3, 1e6, 1e300, 1e-300]
 
 
 def _mutate_rows(draw, table: np.ndarray) -> tuple[list[list[str]], list[str]]:
@@ -235,11 +235,11 @@ def _mutate_rows(draw, table: np.ndarray) -> tuple[list[list[str]], list[str]]:
     if scale != 1.0:
         table = table * scale
         details.append(f"scale {scale:g}")
-    if draw(st.integers(0, 9)) == 0:
+    if draw(st.sampled_from([False] * 9 + [True])):
         table[:, :2] += 1e9
         details.append("offset 1e9")
     rows = [[repr(float(v)) for v in row] for row in table]
-    for _ in range(draw(st.integers(0, 3))):
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 1, 2, 3]))):
         if not rows:
             break
         op = draw(st.sampled_from(["delete", "duplicate", "swap", "cell", "cell", "width",
@@ -269,8 +269,8 @@ def _mutate_rows(draw, table: np.ndarray) -> tuple[list[list[str]], list[str]]:
     return rows, details
 
 
-HEADERS = ["", "x,y,w_left,w_right", "# x_m,y_m,w_tr_right_m,w_tr_left_m", "x,y,left,right",
-           "a,b,c,d", "x,y", "# just a comment"]
+HEADERS = ["x,y,w_left,w_right", "", "# x_m,y_m,w_tr_right_m,w_tr_left_m", "x,y,left,right",
+           "x,y,w_left,w_right", "", "# just a comment", "a,b,c,d", "x,y"]
 
 
 @st.composite
@@ -288,7 +288,7 @@ def csv_cases(draw) -> Case:
     if draw(st.booleans()):
         lines.insert(draw(st.integers(0, len(lines))), "# comment " + draw(st.text(max_size=20)))
     text = end.join(lines) + end
-    data = (b"\xef\xbb\xbf" if draw(st.integers(0, 9)) == 0 else b"") + \
+    data = (b"\xef\xbb\xbf" if draw(st.sampled_from([False] * 9 + [True])) else b"") + \
         text.encode("utf-8", errors="surrogatepass")
     data = _mutate_bytes(draw, data, details)
     closed = draw(st.sampled_from([None, None, None, True, False]))
@@ -297,7 +297,7 @@ def csv_cases(draw) -> Case:
 
 def _mutate_bytes(draw, data: bytes, details: list[str]) -> bytes:
     """Sometimes cut the file at a byte or insert NUL / non-UTF-8 bytes."""
-    op = draw(st.sampled_from(["none"] * 8 + ["cut", "nul", "latin", "garbage"]))
+    op = draw(st.sampled_from(["none"] * 16 + ["cut", "nul", "latin", "garbage"]))
     if op == "none" or not data:
         return data
     details.append(op)
@@ -334,7 +334,7 @@ def yaml_cases(draw) -> Case:
                            "cones_right": (right * scale).tolist(),
                            "cones_orange_big": [[0.0, 0.0]]}
     details = [track.kind] + ([f"scale {scale:g}"] if scale != 1.0 else [])
-    for _ in range(draw(st.integers(0, 3))):
+    for _ in range(draw(st.sampled_from([0, 0, 0, 1, 1, 2, 3]))):
         op = draw(st.sampled_from(["drop key", "wrong type", "swap", "shorten", "reverse",
                                    "bad cone", "bad cone", "nest", "empty"]))
         key = draw(st.sampled_from(["cones_left", "cones_right"]))
@@ -358,7 +358,7 @@ def yaml_cases(draw) -> Case:
             doc[key] = [cones]
         elif op == "empty":
             doc[key] = []
-    if draw(st.integers(0, 5)) == 0:
+    if draw(st.sampled_from([False] * 15 + [True])):
         doc = draw(st.sampled_from([[doc], "text", None, 42]))
         details.append("not a mapping")
     try:

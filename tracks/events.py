@@ -302,7 +302,11 @@ def get_event(name_or_path: str, **options: object) -> Event:
     if key.lower() in _EVENTS:
         return _call(_EVENTS[key.lower()], key.lower(), options)
     path = Path(key)
-    if path.is_file() or path.suffix.lower() in CSV_EXTENSIONS + YAML_EXTENSIONS:
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):   # a name too long, a NUL: load_track says what is wrong
+        is_file = True
+    if is_file or path.suffix.lower() in CSV_EXTENSIONS + YAML_EXTENSIONS:
         return _call(track_event, key, {"path": path, **options})
     raise InputError(f"unknown event '{key}': use skidpad, acceleration or the path of a track file "
                      "(.csv centreline or .yaml cone lists)")

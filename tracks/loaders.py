@@ -35,7 +35,8 @@ Checks (issue 11), each an InputError saying where (line / cone, or s, x, y) and
   (50 m: an FS track is 3-6 m wide, a race circuit 12-20 m; 1 500 m means millimetres);
 - the line: shorter than :data:`MIN_LENGTH` (10 m; a line in kilometres) or longer than
   :data:`MAX_LENGTH` (50 km; an FS lap is about 1 km, the Nordschleife 20.8 km: a line in
-  millimetres); a centreline CSV turning by more than :data:`MAX_TURN` (60 deg) at one point
+  millimetres), a cone line longer than :data:`MAX_CONE_LENGTH` (3 km: cone maps are FS tracks,
+  and their nearest-point search is quadratic); a centreline CSV turning by more than :data:`MAX_TURN` (60 deg) at one point
   between two steps over :data:`COARSE_STEP` (too coarse: a polygon, not a sampled curve; a 4.5 m
   hairpin at 1 m spacing turns 13 deg per point); a cone map whose one cone line closes and the
   other does not (auto-detection only);
@@ -77,6 +78,8 @@ MAX_COORD = 1e8           # [m] |x|, |y| beyond any map projection (UTM northing
 MAX_WIDTH = 50.0          # [m] track width either side; FS 3-6 m, race circuits 12-20 m in total
 MIN_LENGTH = 10.0         # [m] shortest line (the FS acceleration run alone is 75 m)
 MAX_LENGTH = 50_000.0     # [m] longest line (the Nordschleife is 20.8 km)
+MAX_CONE_LENGTH = 3_000.0  # [m] longest cone line: an FS lap is <= ~1.5 km, and the cone
+#                           reader's nearest-point search is O(n^2) in the 0.5 m samples
 MAX_TURN = np.radians(60.0)   # [rad] largest change of direction at one centreline point
 COARSE_STEP = 0.5         # [m] steps shorter than this are measurement noise, not coarseness
 MIN_FOLD = 0.1            # [-] smallest 1 - n kappa over the width (inner limit radius >= 10 %)
@@ -335,6 +338,10 @@ def _check_length(path: Path, points: np.ndarray, closed: bool, what: str) -> No
     if length > MAX_LENGTH:
         raise _fail(path, f"{what} is {length:.4g} m long, longer than {MAX_LENGTH / 1e3:g} km: give "
                           "coordinates in metres (likely the file is in millimetres)")
+    if what.startswith("cones_") and length > MAX_CONE_LENGTH:
+        raise _fail(path, f"{what} is {length:.4g} m long, longer than {MAX_CONE_LENGTH / 1e3:g} km "
+                          "(an FS track is about 1 km): give coordinates in metres, or give a long "
+                          "track as a .csv centreline")
 
 
 def _check_turns(path: Path, points: np.ndarray, labels: list[str], closed: bool) -> None:
