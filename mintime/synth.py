@@ -107,7 +107,8 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
         ch, ended, opts = drive(spec, manoeuvre, params)
         if ch["t"][-1] < 1.0:
             raise InputError(f"the {manoeuvre} run of this car ended after "
-                             f"{ch['t'][-1]:.2f} s ({ended}); change the options or the car")
+                             f"{ch['t'][-1]:.2f} s ({ended}); change the options (a lower "
+                             "--param speed, a larger radius) or the car")
         out = _sampled(ch, ch["t"][-1])
         out.update(_stopped=None, _ended=ended, _options=opts)
         return out
@@ -183,7 +184,9 @@ def hidden_car(spec: VehicleSpec, overrides: dict, mass_error: float = 0.0,
     off by ``mass_error`` % (a hidden override of ``mass``, applied after ``overrides``) and the
     ``model_extra`` differences of :data:`EXTRAS` (name -> value; None: the default).
 
-    Returns the car and the record of what was hidden (for ``truth.json``).
+    Returns the car and the record of what was hidden (for ``truth.json``): the overrides,
+    the mass error, the model extras and ``changed``, every value of the car that differs
+    from the file's (file and true value; derived values included).
     """
     if not -MASS_ERROR_MAX <= mass_error <= MASS_ERROR_MAX:
         raise InputError(f"--mass-error {mass_error:g} % is outside +-{MASS_ERROR_MAX:g} %; real "
@@ -197,6 +200,11 @@ def hidden_car(spec: VehicleSpec, overrides: dict, mass_error: float = 0.0,
         car = car.with_values(mass=mass)
     for name, value in (model_extra or {}).items():
         car, hidden["model_extra"][name] = _extra(car, name, value)
+    hidden["changed"] = {k: {"file": spec[k], "true": v} for k, v in car.values.items()
+                         if isinstance(v, (bool, int, float)) and v != spec.values.get(k)}
+    if car.tyre_overrides != spec.tyre_overrides:
+        hidden["changed"]["tyre_overrides"] = {"file": spec.tyre_overrides,
+                                               "true": car.tyre_overrides}
     return car, hidden
 
 

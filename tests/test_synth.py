@@ -207,6 +207,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     truth = json.loads((out / "truth.json").read_text())
     assert "SYNTHETIC" in truth["note"] and truth["seed"] == 4
     assert truth["overrides"] == {"cda": 1.2} and truth["offsets"] == {"ay": 0.2}
+    assert set(truth["changed"]) == {"cda", "mass", "aligning_moment", "tyre_overrides"}
     assert truth["mass_true_kg"] == pytest.approx(truth["mass_file_kg"] * 1.015)
     assert truth["model_extra"]["cornering_stiffness"]["tir"] == "LKY"
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
