@@ -2,34 +2,33 @@
 
 For the NLP ``min f(x, p)  s.t.  lbg <= g(x, p) <= ubg,  lbx <= x <= ubx`` solved at ``p`` with
 optimum ``x*`` and multipliers ``lam_g``, ``lam_x`` (CasADi's convention: positive at an upper
-bound), the optimum moves with ``p`` so that the KKT conditions stay satisfied on the active set
-(Fiacco 1976, *Sensitivity analysis for nonlinear programming using penalty methods*, Math.
-Programming 10; Büskens & Maurer 2001, *Sensitivity analysis and real-time optimization of
-parametric nonlinear programming problems*; the method of sIPOPT, Pirnay, López-Negrete &
-Biegler 2012, Math. Prog. Comp. 4):
+bound), the optimum moves with ``p`` so that the KKT conditions stay satisfied (Fiacco 1976,
+*Sensitivity analysis for nonlinear programming using penalty methods*, Math. Programming 10;
+the method of sIPOPT: Pirnay, López-Negrete & Biegler 2012, *Optimal sensitivity based on
+IPOPT*, Math. Prog. Comp. 4).  We differentiate IPOPT's own primal-dual equations at its final
+iterate, the barrier KKT system
 
-    [ H   A^T ] [ dx/dp   ]      [ d(grad_x L)/dp ]
-    [ A   0   ] [ dlam/dp ]  = - [ d c_A / dp     ]
+    [ H + Sigma_x   A^T   ] [ dx/dp   ]      [ d(grad_x L)/dp ]
+    [ A            -D_g   ] [ dlam/dp ]  = - [ d g / dp       ]
 
-with ``L = f + lam_g' g`` the Lagrangian, ``H`` its Hessian in ``x``, ``c_A`` the equality rows
-and the active inequality rows of ``g`` (``A`` their Jacobian), and the variables at an active
-(or fixed) bound held (``dx = 0`` there).  For a scalar (or a few) ``phi(x, p)`` the adjoint form
-needs one solve whatever the number of parameters: solve ``K y = [phi_x; 0]`` (``K`` is
-symmetric), then
+with ``L = f + lam_g' g`` the Lagrangian, ``H`` its Hessian in ``x`` (exact), ``A`` the
+constraint Jacobian, ``Sigma_x = |lam_x| / distance to the bound`` of every bounded variable and
+``D_g = distance / |lam_g|`` of every inequality row (0 for equality rows; rows with
+``D_g > DROP`` are decoupled and left out; fixed variables ``lbx == ubx`` are held).  A strongly
+active bound has ``Sigma -> inf`` (``dx = 0``: held), an inactive one ``Sigma -> 0``: in the limit
+of IPOPT's barrier parameter (~1e-9 at ``tol`` 1e-8) this is the active-set sensitivity, but it
+stays nonsingular where the active-set matrix is not -- a state held at its bound on every
+collocation point makes that interval's collocation rows linearly dependent (no LICQ), as the
+brake pedal at zero does.  Weakly active bounds (multiplier and distance both ~sqrt(mu)) get the
+derivative interpolated between the two one-sided ones; their count is reported
+(:attr:`KKTSensitivity.weak`).  For a scalar (or a few) ``phi(x, p)`` the adjoint form needs one
+solve whatever the number of parameters: solve ``K y = [phi_x; 0]`` (``K`` is symmetric), then
 
-    d phi / dp = phi_p - d/dp [ y_x' grad_x L(x*, lam*, p) + y_c' c_A(x*, p) ]
+    d phi / dp = phi_p - d/dp [ y_x' grad_x L(x*, lam*, p) + y_g' g(x*, p) ]
 
 where the bracket is differentiated at fixed ``x*``, ``lam*``, ``y`` (a forward-over-reverse
-second derivative: one sweep for all parameters).  The derivative is exact for the NLP (not a
-finite difference) where the active set does not change with ``p`` (strict complementarity);
-at a weakly active constraint it is the one-sided derivative of the side the active set names.
-
-Active set: IPOPT is an interior-point method, so no bound is met exactly.  A bound (or an
-inequality row) is taken as active when its multiplier is larger than its distance to the bound
-(``|lam| > active_ratio * distance``, both in the NLP's own scaling).  At IPOPT's optimum the
-product of the two is the final barrier parameter (~1e-9 at ``tol`` 1e-8), so a strongly active
-bound has ``|lam| >> distance`` and an inactive one ``|lam| << distance``; only weakly active ones
-(both ~sqrt(mu)) are ambiguous, and their count is reported (:attr:`KKTSensitivity.weak`).
+second derivative: one sweep for all parameters).  ``K`` is factorised once by sparse QR
+(CasADi's ``qr`` Linsol, as :mod:`ocp.estimation`).
 
 This module knows nothing of vehicles (``ocp`` never imports ``vehicle``).
 """
@@ -133,7 +132,7 @@ def _full_hessian(H: ca.DM) -> ca.DM:
 
 
 class KKTSensitivity:
-    """The KKT matrix of a solved NLP on its active set, factorised once; gives d phi/dp.
+    """The primal-dual KKT matrix of a solved NLP, factorised once; gives d phi/dp.
 
     Parameters
     ----------
@@ -148,13 +147,17 @@ class KKTSensitivity:
         hess`` (one triangle or full), as given to ``nlpsol`` (e.g. the structured ones of
         :func:`ocp.derivatives.structured_derivatives`); derived from ``f``, ``g`` if omitted.
     active_ratio : float
-        See :func:`active_set`.
+        See :func:`active_set` (only for the counts of :attr:`counts`).
+    relax : float
+        IPOPT's ``bound_relax_factor`` of the solve (default its default, 1e-8).
+    drop : float
+        Inequality rows with ``D_g`` above this are left out.
 
     Raises
     ------
     ValueError
         If the sizes of ``point`` do not match the NLP, or the KKT matrix is singular (no
-        unique sensitivity: e.g. a constraint redundant on the active set).
+        unique sensitivity).
     """
 
     def __init__(self, x, p, f, g, point: NLPPoint, jac_g: ca.Function | None = None,
@@ -277,7 +280,7 @@ class KKTSensitivity:
         return result[0] if k == 1 else result
 
     def primal(self) -> np.ndarray:
-        """The whole primal sensitivity dx*/dp (``n x np``; zero rows at held variables).
+        """The whole primal sensitivity dx*/dp (``n x np``; zero rows at fixed variables).
 
         One solve per parameter (the factorisation is shared); for a few scalar functions of
         the optimum, :meth:`gradient` is cheaper.
