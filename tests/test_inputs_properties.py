@@ -1,4 +1,4 @@
-"""Property-based tests of the vehicle inputs: mutated vehicle files and .tir files through ``load``.
+"""Property-based tests of the vehicle inputs: mutated vehicle and .tir files through ``load``.
 
 The strategies start from the shipped car (``vehicle/data/default_car.toml``) and its tyre file
 (``vehicle/data/fs_10in.tir``) and mutate them (:func:`cases`): a key's value replaced by a huge,

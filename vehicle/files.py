@@ -1,4 +1,4 @@
-"""Reading the vehicle's input files (vehicle TOML, ``.tir``) so that every failure is an InputError.
+"""Reading the vehicle's input files (vehicle TOML, ``.tir``): every failure an InputError.
 
 :func:`read_text` returns the text of a small UTF-8 file, and turns everything else into one
 :class:`mintime.errors.InputError` naming the file and what to do: a missing path, a directory, a
