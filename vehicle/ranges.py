@@ -57,10 +57,6 @@ class Range:
         if not hl <= sl <= sh <= hh:
             raise ValueError(f"soft range {self.soft} must lie inside hard range {self.hard}")
 
-    def describe(self, unit: str) -> str:
-        """``'0.05 .. 1 m (hard range; source)'`` for messages."""
-        return f"{self.hard[0]:g} .. {self.hard[1]:g} {unit}".rstrip(" -")
-
 
 def _axles(base: dict[str, Range]) -> dict[str, Range]:
     """``{'spring': r}`` -> ``{'spring_front': r, 'spring_rear': r}``."""
