@@ -118,6 +118,25 @@ def options(manoeuvre: str, given: dict) -> dict[str, float]:
     return out
 
 
+def describe(manoeuvre: str, opts: dict) -> str:
+    """The manoeuvre in words, for a user told which run to drive (``opts`` complete, as
+    :func:`options` gives them): e.g. 'a coast-down from 25 m/s'."""
+    o = opts
+    if manoeuvre == "steady_circle":
+        side = "left" if o["radius"] > 0 else "right"
+        return (f"a steady circle of radius {abs(o['radius']):g} m ({side}), the speed ramped "
+                f"from {o['speed']:g} m/s at {o['ramp']:g} m/s^2 to the limit")
+    if manoeuvre == "coastdown":
+        return f"a coast-down from {o['speed']:g} m/s to {o['end_speed']:g} m/s"
+    if manoeuvre == "step_steer":
+        return (f"a step steer of {np.degrees(o['steer']):.3g} deg at the steering wheel at "
+                f"{o['speed']:g} m/s")
+    if manoeuvre == "braking":
+        return (f"a straight-line stop from {o['speed']:g} m/s with {o['pedal_force']:g} N on "
+                "the brake pedal")
+    raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of {', '.join(DRIVEN)}")
+
+
 Driver = Callable[[float, dict], "dict[str, float] | str"]
 
 

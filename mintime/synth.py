@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mintime.errors import InputError
-from mintime.manoeuvres import DRIVEN, drive
+from mintime.manoeuvres import DRIVEN, describe, drive
 from vehicle.context import suggest
 from vehicle.parameters import VehicleSpec
 
@@ -98,8 +98,8 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
     ``skidpad`` and ``acceleration``: the minimum-time run replayed through the time-domain
     model (``intervals`` its mesh; no ``params``).  The driven manoeuvres of
     :mod:`mintime.manoeuvres`: ``params`` are their options.  ``_stopped`` says why a replay
-    failed (None if it did not), ``_ended`` why a driven run ended (None: its duration), and
-    ``_options`` the options used.
+    failed (None if it did not), ``_ended`` why a driven run ended (None: its duration),
+    ``_options`` the options used and ``_description`` the run in words.
     """
     if manoeuvre not in MANOEUVRES:
         raise InputError(f"unknown manoeuvre {manoeuvre!r}; give one of {', '.join(MANOEUVRES)}")
@@ -110,14 +110,16 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
                              f"{ch['t'][-1]:.2f} s ({ended}); change the options (a lower "
                              "--param speed, a larger radius) or the car")
         out = _sampled(ch, ch["t"][-1])
-        out.update(_stopped=None, _ended=ended, _options=opts)
+        out.update(_stopped=None, _ended=ended, _options=opts,
+                   _description=describe(manoeuvre, opts))
         return out
     if params:
         raise InputError(f"{manoeuvre} (a minimum-time run) takes no --param; the driven "
                          f"manoeuvres {', '.join(DRIVEN)} do")
     ch, stopped = _min_time_run(spec, manoeuvre, intervals)
     out = _sampled(ch, ch["t"][-1])
-    out.update(_stopped=stopped, _ended=None, _options={})
+    out.update(_stopped=stopped, _ended=None, _options={},
+               _description=f"the minimum-time {manoeuvre} run")
     return out
 
 
@@ -297,7 +299,8 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
                          f"({run['_stopped']}); change the overrides")
     log = add_sensor_errors(run, np.random.default_rng(seed), noise, offsets)
     log["time"] = jittered(run["time"], jitter, np.random.default_rng([seed, 1]))
-    truth = {"note": NOTE, "manoeuvre": manoeuvre, "options": run["_options"],
+    truth = {"note": NOTE, "manoeuvre": manoeuvre, "description": run["_description"],
+             "options": run["_options"],
              "ended": run["_ended"], **hidden, "offsets": offsets,
              "noise_sigma": NOISE if noise else None, "seed": seed,
              "timestamp_jitter_s": jitter, "jitter_clip_s": JITTER_CLIP / RATE,

@@ -213,6 +213,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
     assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
     assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0}
+    assert truth["description"] == "a coast-down from 25 m/s to 5 m/s"
 
 
 @pytest.mark.parametrize("call, match", [
@@ -242,6 +243,8 @@ def test_errors(spec, call, match):
 
 
 def test_drive_refuses_a_min_time_event(spec):
-    """``manoeuvres.drive`` runs only the driven manoeuvres."""
+    """``manoeuvres.drive`` runs (and ``describe`` words) only the driven manoeuvres."""
     with pytest.raises(InputError, match="unknown driven manoeuvre 'skidpad'"):
         manoeuvres.drive(spec, "skidpad", {})
+    with pytest.raises(InputError, match="unknown driven manoeuvre 'skidpad'"):
+        manoeuvres.describe("skidpad", {})
