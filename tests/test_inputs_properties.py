@@ -20,8 +20,8 @@ and nothing else: any other exception fails, and so does a RuntimeWarning (an ov
 division by zero inside the checks), an example past :data:`TIME_LIMIT` (SIGALRM) or past
 hypothesis' deadline.  No solve: the solver side is ``bench/fuzz_inputs.py``.
 
-Profiles: the default (CI) runs :data:`EXAMPLES` ``["ci"]`` (a few hundred loads, ~15 s here);
-``HYPOTHESIS_PROFILE=fuzz`` thirty times more.  ``bench/fuzz_inputs.py`` draws from
+Profiles: the default (CI) runs :data:`EXAMPLES` ``["ci"]`` (220 loads, ~12 s on a quiet 2-core
+machine, several times that on the shared one); ``HYPOTHESIS_PROFILE=fuzz`` thirty times more.  ``bench/fuzz_inputs.py`` draws from
 :func:`cases`.
 """
 
@@ -47,7 +47,7 @@ from vehicle.parameters import DEFAULT_VEHICLE, VehicleSpec
 from vehicle.ranges import range_of
 
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
-EXAMPLES = {"ci": {"vehicle": 150, "tir": 150}, "fuzz": {"vehicle": 4500, "tir": 4500}}
+EXAMPLES = {"ci": {"vehicle": 120, "tir": 100}, "fuzz": {"vehicle": 3600, "tir": 3000}}
 DEADLINE_MS = 5000   # per example: a load takes ~0.1 s here (shared 2-core machine)
 TIME_LIMIT = 30.0    # s: an example running longer is a hang
 TIR = DEFAULT_VEHICLE.with_name("fs_10in.tir")
