@@ -364,8 +364,7 @@ def _check_out_path(out_dir: Path) -> None:
     if base != absolute and not base.is_dir():
         raise InputError(f"--out '{_cut(out_dir)}' lies under '{base}', which is a file, not a "
                          "directory; give a path under a directory")
-    if base != absolute or not absolute.is_dir() or absolute.is_symlink():
-        _probe_writable(out_dir, base if base != absolute else absolute.parent)
+    _probe_writable(out_dir, base if base != absolute else absolute.parent)   # renames go there
 
 
 def _probe_writable(out_dir: Path, directory: Path) -> None:
