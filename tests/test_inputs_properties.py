@@ -21,8 +21,8 @@ division by zero inside the checks), an example past :data:`TIME_LIMIT` (SIGALRM
 hypothesis' deadline.  No solve: the solver side is ``bench/fuzz_inputs.py``.
 
 Profiles: the default (CI) runs :data:`EXAMPLES` ``["ci"]`` (220 loads, ~12 s on a quiet 2-core
-machine, several times that on the shared one); ``HYPOTHESIS_PROFILE=fuzz`` thirty times more.  ``bench/fuzz_inputs.py`` draws from
-:func:`cases`.
+machine, several times that on the shared one); ``HYPOTHESIS_PROFILE=fuzz`` thirty times
+more.  ``bench/fuzz_inputs.py`` draws from :func:`cases`.
 """
 
 from __future__ import annotations
