@@ -141,7 +141,7 @@ Driver = Callable[[float, dict], "dict[str, float] | str"]
 
 
 class ClosedLoop:
-    """The vehicle model with its ground pose, integrated one driver sample at a time.
+    """The vehicle model with its ground pose, integrated one driver update at a time.
 
     Parameters
     ----------
@@ -169,7 +169,6 @@ class ClosedLoop:
         self.step = ca.integrator("step", "idas", dae, 0.0, grid, {
             "abstol": 1e-8, "reltol": 1e-8, "disable_internal_warnings": True})
         self.states = sim.names("states")
-        self.rate_max = {c.name.removesuffix("_rate"): (c.lb, c.ub) for c in sim.controls}
         self.bounds = {v.name: (v.lb, v.ub) for v in sim.states}
 
     def run(self, x0: dict[str, float], driver: Driver, duration: float, settle: float = 0.0
@@ -181,7 +180,7 @@ class ClosedLoop:
         only ``t >= 0`` is returned.
 
         ``driver(t, states)`` returns the input targets (``delta_sw``, ``throttle``,
-        ``f_brake_pedal``; missing ones held) for the end of the next sample, or a string: the
+        ``f_brake_pedal``; missing ones held) for the next update, or a string: the
         reason to end the run there.  Returns the channels (``t``, every state, algebraic and
         output) and None, or the reason the run ended early (the driver's, or where IDAS
         stopped: the car spun, a wheel locked).
@@ -357,7 +356,8 @@ def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
 def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None = None
           ) -> tuple[dict[str, np.ndarray], str | None, dict]:
     """Run a driven manoeuvre of ``spec``: the model's channels at :data:`RATE`, why it ended
-    early (None: it ran its duration) and the options used.
+    early (None: it ran its duration) and the options used.  Controls other than the three
+    inputs' rates (a torque-vectoring split) are held at 0.
 
     Parameters
     ----------
