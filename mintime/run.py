@@ -339,13 +339,14 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     return RunResult(event, spec, sol, laps, score(event, laps), timings, untimed_weight)
 
 
-def _sensitivities(self: RunResult, active_ratio: float = 1.0):
-    """Sensitivities of this run's score to every parameter of its model (one KKT solve at the
-    optimum; see :func:`mintime.sensitivities.compute`): a
-    :class:`mintime.sensitivities.Sensitivities`, ``.gradient[name]`` in s per SI unit and
-    ``.ranked()`` by the effect of a realistic change."""
+def _sensitivities(self: RunResult, active_ratio: float = 1.0, indirect=True):
+    """Sensitivities of this run's score to every numeric vehicle value (one KKT solve at the
+    optimum; ``indirect``: the values that are no parameter, through the bounds they set; see
+    :func:`mintime.sensitivities.compute`): a :class:`mintime.sensitivities.Sensitivities`,
+    ``.gradient[name]`` in s per SI unit and ``.ranked()`` by the effect of a realistic
+    change."""
     from mintime.sensitivities import compute
-    return compute(self, active_ratio)
+    return compute(self, active_ratio, indirect)
 
 
 RunResult.sensitivities = _sensitivities   # added here to leave the class above untouched

@@ -7,11 +7,15 @@ acceleration) with respect to the solution.  This is d(score)/dp of the discreti
 control problem -- the derivative a pair of re-solves approaches as the step goes to zero -- not
 the multiplier of the NLP objective, which is the whole run plus regularisation.
 
-Every numeric vehicle value that is a CasADi parameter of the model is covered.  The rest is
-listed as not covered, with the reason: values that enter as plain numbers (variable bounds
-such as ``speed_max`` and ``steering_wheel_max``, structural values), suspension hardpoints
-(numbers in the kinematics fits) and the tyre file's Magic Formula coefficients (only the
-``lambda_*`` scalings of the vehicle file are parameters).
+Every numeric vehicle value that is a CasADi parameter of the model is covered directly.  A
+value that is none but sets bounds of the NLP (``speed_max``, the driver's limits, the car's
+width on the track) or parameters derived from it is covered through them: the derivative of
+the optimum with respect to every bound comes from the same adjoint solve
+(:meth:`ocp.sensitivity.KKTSensitivity.gradients`), times the change of the bounds per unit of
+the value (two builds).  The rest is listed as not covered, with the reason: values that enter
+the equations as plain numbers, values not used with the effects switched on, candidate
+effects at their null value, suspension hardpoints (numbers in the kinematics fits) and the
+tyre file's Magic Formula coefficients (only the ``lambda_*`` scalings are parameters).
 
 Ranking: each value's effect is dT for a realistic change, +1 % of the value, except where a
 percentage makes no sense -- angles, and values that are zero -- where it is one typical step of
@@ -21,12 +25,13 @@ the unit (:data:`STEPS`).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TextIO
+from typing import Iterable, TextIO
 
 import casadi as ca
 import numpy as np
@@ -59,9 +64,8 @@ STEPS: dict[str, tuple[float, str]] = {
 PERCENT = 0.01     # the +1 % change
 PLOT_ROWS = 25     # bars in the chart
 
-NOT_A_PARAMETER = ("not a CasADi parameter of this model: it enters as a plain number (a "
-                   "variable bound, a structural value) or is not read with the effects "
-                   "switched on")
+NOT_A_PARAMETER = ("not a CasADi parameter of this model (its effect through bounds and "
+                   "derived values was not computed: indirect=False)")
 
 
 @dataclass
@@ -90,7 +94,11 @@ class Sensitivities:
     kkt : dict
         Sizes and active-set counts of the KKT system (:attr:`KKTSensitivity.counts`).
     timings : dict
-        ``build_s`` (transcription and derivatives), ``kkt_s`` (factorisation and solves) [s].
+        ``build_s`` (transcription and derivatives), ``kkt_s`` (factorisation and solves),
+        ``indirect_s`` (the builds of :func:`_indirect`) [s].
+    through : dict
+        Name -> how it acts: ``parameter`` (a CasADi parameter), ``bounds``, ``derived
+        parameters`` or both (a value that is no parameter, see :func:`_indirect`).
     """
 
     event: str
@@ -104,12 +112,14 @@ class Sensitivities:
     not_covered: list[dict] = field(default_factory=list)
     kkt: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    through: dict = field(default_factory=dict)
 
     def ranked(self) -> list[dict]:
         """One row per parameter, largest effect of a realistic change first (see
         :func:`realistic_change`); rows without a defined change last."""
-        rows = [row(name, self.values[name], self.units[name], self.gradient[name],
-                    name in self.derived) for name in self.gradient]
+        rows = [{**row(name, self.values[name], self.units[name], self.gradient[name],
+                       name in self.derived), "through": self.through.get(name, "parameter")}
+                for name in self.gradient]
         return sorted(rows, key=lambda r: (r["dT_s"] is None, -abs(r["dT_s"] or 0.0), r["name"]))
 
 
@@ -176,20 +186,27 @@ def score_function(tr: Transcription, result: RunResult) -> ca.Function:
     return ca.Function("score", [tr.V, tr.P], [ca.vertcat(value, *laps)], ["x", "p"], ["score"])
 
 
-def _not_covered(result: RunResult, params: set[str]) -> list[dict]:
+def _candidate_null(result: RunResult, key: str) -> float | None:
+    """The null value of the candidate effect whose magnitude is ``key``, if the file holds it
+    (the term is then left out of the model), else None."""
     from vehicle.candidates import catalogue
-    spec = result.spec
     nulls = {c.parameter: c.null for c in catalogue() if c.null is not None}
+    return nulls[key] if key in nulls and result.spec[key] == nulls[key] else None
+
+
+def _not_covered(result: RunResult, covered: set[str], reasons: dict[str, str]) -> list[dict]:
+    spec = result.spec
 
     def reason(name: str) -> str:
-        if name in nulls and spec[name] == nulls[name]:
-            return (f"candidate effect at its null value {nulls[name]:g}: its term is left "
-                    "out of the model (vehicle/candidates.py); give another value in the file "
-                    "to cover it")
-        return NOT_A_PARAMETER
+        null = _candidate_null(result, name)
+        if null is not None:
+            return (f"candidate effect at its null value {null:g}: its term is left out of "
+                    "the model (vehicle/candidates.py); give another value in the file to "
+                    "cover it")
+        return reasons.get(name, NOT_A_PARAMETER)
     out = [{"key": p.key, "reason": reason(p.name)}
            for p in spec.params.values()
-           if p.kind is float and p.name not in params and isinstance(spec[p.name], float)]
+           if p.kind is float and p.name not in covered and isinstance(spec[p.name], float)]
     hardpoints = sorted({p.section for p in spec.params.values() if p.kind is list})
     if hardpoints:
         out.append({"key": ", ".join(f"{s}.*" for s in hardpoints),
@@ -204,21 +221,83 @@ def _not_covered(result: RunResult, params: set[str]) -> list[dict]:
     return out
 
 
-def compute(result: RunResult, active_ratio: float = 1.0) -> Sensitivities:
-    """Sensitivities of ``result``'s score to every parameter of its model.
+def _indirect(result: RunResult, tr: Transcription, grads, key: str) -> tuple:
+    """d(score, laps)/d(key) of a vehicle value that is no parameter of the model, through what
+    it changes: the NLP's bounds (``speed_max``, the driver's limits, the car's width on the
+    track) and the parameters derived from it, each by the exact derivative of the optimum with
+    respect to them (``grads``), times the change per unit of the key (a difference quotient of
+    two builds, exact where the bounds are linear in the key).
+
+    Returns ``(gradient, through)`` or ``(None, reason)`` where the key enters the equations as
+    a plain number (no derivative of the optimum with respect to it) or changes nothing.
+    """
+    spec, p0 = result.spec, np.array([result.solution.parameters[v.name]
+                                      for v in tr.problem.model.parameters])
+    value = float(spec[key])
+    h = 1e-3 * max(abs(value), 1e-3)
+    try:
+        other = dataclasses.replace(result, spec=spec.with_values(**{key: value + h}))
+    except InputError:
+        h = -h
+        other = dataclasses.replace(result, spec=spec.with_values(**{key: value + h}))
+    tr2 = transcription_of(other)
+    m, m2 = tr.problem.model, tr2.problem.model
+    if m.names("parameters") != m2.names("parameters") or tr.V.numel() != tr2.V.numel() \
+            or tr.g.numel() != tr2.g.numel() \
+            or tr.interval.serialize() != tr2.interval.serialize():
+        return None, ("enters the model's equations as a plain number (or changes its "
+                      "structure): no derivative of the optimum with respect to it")
+    total, through = np.zeros(grads.p.shape[0]), []
+    dp = (m2.parameter_values() - p0) / h
+    if np.any(dp != 0.0):
+        total += grads.p @ dp
+        through.append("derived parameters")
+    moved = False
+    for name in ("lbx", "ubx", "lbg", "ubg"):
+        a, b = getattr(tr, name), getattr(tr2, name)
+        same = (a == b) | (np.isinf(a) & np.isinf(b))
+        if not np.all(same):
+            delta = np.zeros(len(a))
+            delta[~same] = (b[~same] - a[~same]) / h
+            total += getattr(grads, name) @ delta
+            moved = True
+    if moved:
+        through.append("bounds")
+    if not through:
+        return None, "not used by this model (its effect is switched off, or structure only)"
+    return total, " and ".join(through)
+
+
+def _switched_off(result: RunResult) -> dict[str, str]:
+    """Keys declared by an optional effect that is switched off -> that effect's name."""
+    from vehicle.model import EFFECTS
+    spec = result.spec
+    return {p.name: m.NAME for m in EFFECTS if getattr(m, "OPTIONAL", False)
+            and spec.values.get(m.NAME) is False for p in m.PARAMS}
+
+
+def compute(result: RunResult, active_ratio: float = 1.0,
+            indirect: bool | Iterable[str] = True) -> Sensitivities:
+    """Sensitivities of ``result``'s score to every parameter of its model and, with
+    ``indirect``, to every other numeric vehicle value through the bounds and derived
+    parameters it changes (:func:`_indirect`; one model build each, ~0.6 s): True for all,
+    False for none, or the names of the keys to try (the others are listed as not covered).
 
     Raises
     ------
+    InputError
+        If the solution holds no dual values.
     SolveError
-        If the optimum has no unique sensitivity (singular KKT matrix on the active set).
+        If the optimum has no unique sensitivity (singular KKT matrix).
     """
     t0 = time.perf_counter()
-    tr = transcription_of(result)
-    sol, m = result.solution, tr.problem.model
-    names = [v.name for v in m.parameters if v.name not in tr.problem.stage]
+    sol = result.solution
     if not sol.warm:
         raise InputError("the run's solution holds no primal and dual values (Solution.warm); "
                          "solve it with mintime.run.run to get its sensitivities")
+    tr = transcription_of(result)
+    m = tr.problem.model
+    names = [v.name for v in m.parameters if v.name not in tr.problem.stage]
     derivs = structured_derivatives(tr, tr.interval)
     p = np.array([sol.parameters[v.name] for v in m.parameters])
     point = NLPPoint(sol.warm["x"], sol.warm["lam_x"], sol.warm["lam_g"], p,
@@ -227,24 +306,45 @@ def compute(result: RunResult, active_ratio: float = 1.0) -> Sensitivities:
     try:
         kkt = KKTSensitivity(tr.V, tr.P, tr.f, tr.g, point, derivs["jac_g"],
                              derivs["hess_lag"], active_ratio)
-        grads = np.atleast_2d(kkt.gradient(score_function(tr, result)))
+        grads = kkt.gradients(score_function(tr, result))
     except ValueError as exc:
         raise SolveError(f"no sensitivities of {result.event.name!r}: {exc}. Hint: try "
                          "another --intervals") from None
     t2 = time.perf_counter()
     col = {v.name: i for i, v in enumerate(m.parameters)}
-    laps = [seg.name for seg in result.event.timed]
+    table = {n: grads.p[:, col[n]] for n in names}
     values = {n: float(p[col[n]]) for n in names}
+    units = {v.name: v.unit for v in m.parameters if v.name in values}
     raw = result.spec.raw or {}
     derived = tuple(n for n in names if raw.get(n) is None or raw.get(n) != values[n])
+    through, reasons = {n: "parameter" for n in names}, {}
+    wanted = None if indirect is True else set(indirect or ())
+    off = _switched_off(result)
+    for key, prm in result.spec.params.items():
+        if prm.kind is not float or key in table or not isinstance(result.spec[key], float) \
+                or _candidate_null(result, key) is not None:
+            continue
+        if key in off:
+            reasons[key] = f"not used by this model: the {off[key]} effect is switched off"
+            continue
+        if wanted is not None and key not in wanted:
+            continue
+        grad, how = _indirect(result, tr, grads, key)
+        if grad is None:
+            reasons[key] = how
+            continue
+        table[key], values[key], units[key], through[key] = grad, result.spec[key], prm.unit, how
+    t3 = time.perf_counter()
+    laps = [seg.name for seg in result.event.timed]
     return Sensitivities(
         event=result.event.name, score=result.elapsed_time, laps=dict(result.lap_times),
-        gradient={n: float(grads[0, col[n]]) for n in names},
-        lap_gradients={lap: {n: float(grads[1 + j, col[n]]) for n in names}
+        gradient={n: float(g[0]) for n, g in table.items()},
+        lap_gradients={lap: {n: float(g[1 + j]) for n, g in table.items()}
                        for j, lap in enumerate(laps)},
-        values=values, units={v.name: v.unit for v in m.parameters if v.name in values},
-        derived=derived, not_covered=_not_covered(result, set(names)), kkt=dict(kkt.counts),
-        timings={"build_s": t1 - t0, "kkt_s": t2 - t1})
+        values=values, units=units, derived=derived,
+        not_covered=_not_covered(result, set(table), reasons), kkt=dict(kkt.counts),
+        timings={"build_s": t1 - t0, "kkt_s": t2 - t1, "indirect_s": t3 - t2},
+        through=through)
 
 
 # ------------------------------------------------------------------------------ output
@@ -300,7 +400,8 @@ def format_table(sens: Sensitivities, out_dir: Path | None, limit: int | None = 
     ranked = sens.ranked()
     for i, r in enumerate(ranked[:limit] if limit else ranked, 1):
         dt = f"{1e3 * r['dT_s']:>+10.3f}" if r["dT_s"] is not None else f"{'-':>10}"
-        mark = " (derived)" if r["derived"] else ""
+        mark = " (derived)" if r["derived"] else \
+            (f" (through {r['through']})" if r["through"] != "parameter" else "")
         lines.append(f"  {i:>3}  {r['name']:<28}{r['value']:>12.5g} {r['unit']:<9}"
                      f"{r['change'] or '-':>10}{dt}{r['dT_dp']:>+13.4e}  {r['dT_dp_unit']}{mark}")
     lines.append(f"  not covered ({len(sens.not_covered)}): "
@@ -347,6 +448,9 @@ def add_command(sub) -> None:
                      help="elastic suspension links and steering shaft ([effects] compliance)")
     cmd.add_argument("--top", metavar="K", type=int, default=None,
                      help="print only the K largest effects (the files hold all)")
+    cmd.add_argument("--no-indirect", action="store_true",
+                     help="only the values that are CasADi parameters (skips one model build "
+                          "per other value: the bounds they set are not differentiated)")
     cmd.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
@@ -364,7 +468,7 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     out_dir = args.out if args.out is not None else Path("results") / f"{event.name}-sensitivities"
     report.check_out_dir(out_dir, FILES)
     result = runner.run(event, spec, args.intervals, None if args.quiet else stderr)
-    sens = compute(result)
+    sens = compute(result, indirect=not args.no_indirect)
     write(sens, result, out_dir)
     print(format_table(sens, out_dir, args.top), file=stdout)
     return 0

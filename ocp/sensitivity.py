@@ -77,6 +77,18 @@ class NLPPoint:
     ubg: np.ndarray
 
 
+@dataclass
+class Gradients:
+    """Derivatives of ``k`` functions of the optimum with respect to the parameters and to every
+    bound (rows: the functions; see :meth:`KKTSensitivity.gradients`)."""
+
+    p: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+
 def active_set(value: np.ndarray, lam: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                active_ratio: float = 1.0) -> tuple[np.ndarray, np.ndarray, int]:
     """Which bounds of ``value`` hold as equalities at an interior-point optimum.
@@ -187,6 +199,10 @@ class KKTSensitivity:
         self.lam = np.where(keep, pt.lam_g, 0.0)        # decoupled rows carry no multiplier
         H, A = self._matrices(jac_g, hess_lag)
         W, R = self.free.tolist(), self.rows.tolist()
+        held = np.flatnonzero(self.held).tolist()
+        self._held_cols = ca.vertcat(H[W, held], A[R, held])   # fixed variables' columns
+        self.sigma_x, self._lower_x = sigma_x, pt.lam_x < 0
+        self._lower_g = pt.lam_g < 0
         H = H[W, W] + ca.DM(ca.Sparsity.diag(len(W)), sigma_x[self.free])
         D = ca.DM(ca.Sparsity.diag(len(R)), -d_g[self.rows])
         self.K = ca.sparsify(ca.blockcat([[H, A[R, W].T], [A[R, W], D]]))
@@ -257,6 +273,23 @@ class KKTSensitivity:
         numpy.ndarray
             ``k x np`` (a 1-D array of ``np`` values if ``k`` is 1).
         """
+        grads = self.gradients(phi)
+        return grads.p[0] if grads.p.shape[0] == 1 else grads.p
+
+    def gradients(self, phi: ca.Function) -> "Gradients":
+        """d phi(x*, p)/dp and d phi/d(bound) of every bound, from one adjoint solve.
+
+        The derivative with respect to a bound is that of moving the bound alone: for a bound
+        on the multiplier's side ``y_x Sigma_x`` (variables) or ``y_g`` (rows), 0 on the other
+        side (in the limit of IPOPT's barrier, the inactive side's).  An equality row or a fixed
+        variable has one value, given for both its bounds (moving both together).  All in the
+        NLP's own (scaled) variables: divide by the scale to get it per physical unit.
+
+        Returns
+        -------
+        Gradients
+            ``p`` (``k x np``), ``lbx``, ``ubx`` (``k x n``), ``lbg``, ``ubg`` (``k x m``).
+        """
         if phi.n_in() != 2 or phi.numel_in(0) != self.n or phi.numel_in(1) != self.np:
             raise ValueError(f"phi must be a Function of (x, p) with {self.n} and {self.np} "
                              f"values; got inputs of {[phi.numel_in(i) for i in range(phi.n_in())]}")
@@ -266,18 +299,25 @@ class KKTSensitivity:
         d = ca.Function("sens_phi", [xs, ps], [ca.densify(ca.jacobian(out, xs)),
                                               ca.densify(ca.jacobian(out, ps))])
         phi_x, phi_p = (np.array(a) for a in d(pt.x, pt.p))
-        k = phi_x.shape[0]
+        k, nf = phi_x.shape[0], len(self.free)
         rhs = np.vstack([phi_x[:, self.free].T, np.zeros((len(self.rows), k))])
         z = self._solve(rhs)
         mixed = self._mixed_function()
-        result = phi_p.copy()
+        dp = phi_p.copy()
+        yx, yg = np.zeros((k, self.n)), np.zeros((k, self.m))
+        yx[:, self.free] = z[:nf].T
+        yg[:, self.rows] = z[nf:].T
         for j in range(k):
-            yx = np.zeros(self.n)
-            yx[self.free] = z[:len(self.free), j]
-            yc = np.zeros(self.m)
-            yc[self.rows] = z[len(self.free):, j]
-            result[j] -= np.array(mixed(pt.x, pt.p, self.lam, yx, yc)).ravel()
-        return result[0] if k == 1 else result
+            dp[j] -= np.array(mixed(pt.x, pt.p, self.lam, yx[j], yg[j])).ravel()
+        bx = yx * self.sigma_x
+        held = np.flatnonzero(self.held)
+        bx[:, held] = phi_x[:, held] - np.array(ca.mtimes(ca.DM(z.T), self._held_cols))
+        lbx = np.where(self._lower_x | self.held, bx, 0.0)
+        ubx = np.where(~self._lower_x | self.held, bx, 0.0)
+        eq = self.point.lbg == self.point.ubg
+        lbg = np.where(self._lower_g | eq, yg, 0.0)
+        ubg = np.where(~self._lower_g | eq, yg, 0.0)
+        return Gradients(dp, lbx, ubx, lbg, ubg)
 
     def primal(self) -> np.ndarray:
         """The whole primal sensitivity dx*/dp (``n x np``; zero rows at fixed variables).

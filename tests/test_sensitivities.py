@@ -53,6 +53,24 @@ def test_tiny_nlp_primal_and_adjoint_match_the_closed_form():
     phi = ca.Function("phi", [x, p], [x[0] * p[1]])
     np.testing.assert_allclose(kkt.gradient(phi), [1.0, -0.75, 1.0], atol=1e-6)
     assert kkt.counts["active_bounds"] == 1 and kkt.counts["active_rows"] == 1
+    # bounds: x1 + x2 - p3 <= c is p3 moved by c, so d phi/d ubg_1 = d phi/d p3; x3 sits on
+    # its bound u = 0, so d x3/d ubx_3 = 1; inactive sides and the free row give 0
+    both = ca.Function("both", [x, p], [ca.vertcat(x[0] * p[1], x[2])])
+    grads = kkt.gradients(both)
+    np.testing.assert_allclose(grads.ubg, [[1.0, 0.0], [0.0, 0.0]], atol=1e-6)
+    np.testing.assert_allclose(grads.ubx, [[0, 0, 0], [0, 0, 1]], atol=1e-6)
+    np.testing.assert_allclose(grads.lbx, 0.0, atol=1e-6)
+
+
+def test_tiny_nlp_fixed_variable_bound():
+    """min (y2 - q)^2 + (y2 - 2 y1)^2 with y1 fixed at b = 0.5: y2 = (q + 2 b) / 2, so
+    d y2/d b = 1 (for both bounds, moved together) and d y2/d q = 1/2."""
+    y, q = ca.SX.sym("y", 2), ca.SX.sym("q")
+    f, g = (y[1] - q) ** 2 + (y[1] - 2 * y[0]) ** 2, y[0] + y[1]
+    pt = _solve(y, q, f, g, [1.0], [0.5, -10], [0.5, 10], [-np.inf], [np.inf])
+    grads = KKTSensitivity(y, q, f, g, pt).gradients(ca.Function("phi", [y, q], [y[1]]))
+    np.testing.assert_allclose(grads.p, [[0.5]], rtol=1e-7)
+    np.testing.assert_allclose([grads.lbx[0, 0], grads.ubx[0, 0]], [1.0, 1.0], rtol=1e-7)
 
 
 def test_tiny_nlp_nonlinear_equality_needs_the_lagrangian_hessian():
@@ -97,7 +115,9 @@ def skidpad():
     a solver for warm-started re-solves on the same transcription."""
     event = get_event("skidpad")
     result = runner.run(event, vehicle_model.load(None), 30)
-    sens = result.sensitivities()
+    # values that are no parameter: three of the kinds (bounds, plain number, unused)
+    sens = result.sensitivities(indirect=("width", "steering_rate_max",
+                                          "relaxation_length_lateral"))
     solver = Solver(transcription_of(result), HOT)
     return event, result, sens, solver
 
@@ -129,6 +149,30 @@ def test_score_sensitivity_equals_central_difference(skidpad, name):
 
 
 @pytest.mark.slow
+def test_bound_sensitivity_equals_central_difference(skidpad):
+    """The car's width is no parameter: it sets the bounds of the lateral offset n.  Its
+    sensitivity (through the bounds) against re-solves on transcriptions built for width +- h
+    (same equations, other bounds; the solver takes the bounds of ``solver.tr`` per call)."""
+    event, result, sens, solver = skidpad
+    assert sens.through["width"] == "bounds"
+    spec, w = result.spec, result.spec["width"]
+    h, times = 1e-4 * w, []
+    base_tr = solver.tr
+    try:
+        for sign in (1.0, -1.0):
+            other = dataclasses.replace(result, spec=spec.with_values(width=w + sign * h))
+            solver.tr = transcription_of(other)
+            sol = solver.solve(warm=result.solution.warm)
+            assert sol.stats["success"], sol.stats["status"]
+            times.append(runner.score(event, runner.lap_times(event, sol)))
+    finally:
+        solver.tr = base_tr
+    fd = (times[0] - times[1]) / (2 * h)
+    assert fd > 0                                   # a wider car has less track: slower
+    assert sens.gradient["width"] == pytest.approx(fd, rel=0.02)
+
+
+@pytest.mark.slow
 def test_score_sensitivity_signs_and_ranking(skidpad):
     _, result, sens, _ = skidpad
     g = sens.gradient
@@ -143,7 +187,11 @@ def test_score_sensitivity_signs_and_ranking(skidpad):
     assert len(laps) == 2
     assert g["mass"] == pytest.approx(0.5 * (laps[0]["mass"] + laps[1]["mass"]), rel=1e-9)
     keys = {n["key"] for n in sens.not_covered}
-    assert "chassis.speed_max" in keys                 # a bound, not a parameter
+    assert "chassis.width" not in keys                 # covered through the bounds of n
+    reasons = {n["key"]: n["reason"] for n in sens.not_covered}
+    assert "plain number" in reasons["driver.steering_rate_max"]   # scales the control
+    assert "not used" in reasons["tyres.relaxation_length_lateral"]  # tyre_relaxation off
+    assert "compliance effect is switched off" in reasons["compliance.link_compliance_scale"]
     assert any(k.startswith("tyre file") for k in keys)
     assert "tyres.rolling_resistance_coefficient" in keys   # candidate at its null value
 
@@ -173,7 +221,7 @@ def test_compute_needs_the_dual_values(skidpad):
 def test_command_writes_ranked_json_and_chart(tmp_path, capsys):
     out = tmp_path / "sens"
     code = main(["sensitivities", "acceleration", "--intervals", "10", "--out", str(out),
-                 "--quiet", "--top", "5"])
+                 "--quiet", "--top", "5", "--no-indirect"])   # indirect: see the skid-pad tests
     assert code == 0
     text = capsys.readouterr().out
     assert "lambda_mu_x" in text and "not covered" in text
@@ -184,6 +232,7 @@ def test_command_writes_ranked_json_and_chart(tmp_path, capsys):
     by = {r["name"]: r for r in rows}
     assert by["lambda_mu_x"]["dT_s"] < 0 < by["mass"]["dT_s"]   # grip faster, mass slower
     assert "synthetic" in info["note"]
+    assert "chassis.width" in {n["key"] for n in info["not_covered"]}   # --no-indirect
 
 
 def test_command_errors(tmp_path, capsys):
