@@ -23,12 +23,23 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 FSG = "/work/shared/data/tracks/fssim/FSG.yaml"
 CASES = {"skidpad": ("skidpad", False), "compliant": ("skidpad", True),
          "acceleration": ("acceleration", False), "fsg": (FSG, False)}
+
+
+def inertia_corrections(log: Path) -> tuple[int, int]:
+    """Iterations of an IPOPT log (file_print_level 5) and how many of them needed an inertia
+    correction (a regularisation ``lg(rg)`` other than ``-``: the KKT matrix had the wrong
+    inertia, i.e. the Hessian was not positive definite on the constraints' null space)."""
+    rows = [line.split() for line in log.read_text().splitlines()]
+    its = [r for r in rows if len(r) >= 10 and r[0].rstrip("r").isdigit()
+           and r[0] != "0" and r[1][0] in "-0123456789"]
+    return len(its), sum(1 for r in its if r[6] != "-")
 
 
 def child(case: str) -> None:
@@ -39,21 +50,30 @@ def child(case: str) -> None:
     from vehicle.model import load
     name, compliant = CASES[case]
     spec = load()
+    log = os.environ.get("BENCH_IPOPT_LOG")
+    options = {"ipopt": {"output_file": log, "file_print_level": 5}} if log else {}
     if compliant:
         from mintime.compare import solve_both
-        r = solve_both(get_event(name), spec)["compliant"]
+        r = solve_both(get_event(name), spec, **options)["compliant"]
     else:
-        r = run(get_event(name), spec)
+        r = run(get_event(name), spec, **options)
     st = r.solution.stats
-    print(json.dumps({"build_s": r.timings["build_s"], "ipopt_s": st["solve_time_s"],
+    extra = {}
+    if log:
+        extra["ipopt_log_iterations"], extra["inertia_corrections"] = \
+            inertia_corrections(Path(log))
+    print(json.dumps({**extra, "build_s": r.timings["build_s"], "ipopt_s": st["solve_time_s"],
                       "total_s": r.timings["total_s"], "process_s": time.perf_counter() - t0,
                       "iterations": st["iterations"], "intervals": len(r.solution.mesh) - 1,
                       "time_s": r.elapsed_time, "fallback": "fallback" in st}))
 
 
-def measure(case: str, threads: int) -> dict:
-    """One child run: its JSON plus wall, user and system CPU seconds."""
+def measure(case: str, threads: int, log: Path | None = None) -> dict:
+    """One child run: its JSON plus wall, user and system CPU seconds (``log``: write IPOPT's
+    iteration log there and count the inertia corrections)."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
+    if log is not None:
+        env["BENCH_IPOPT_LOG"] = str(log)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, __file__, "--child", case], env=env,
@@ -72,6 +92,8 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", default="1")
     ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--inertia", action="store_true",
+                    help="also count IPOPT's inertia corrections (one extra run per case)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -84,6 +106,11 @@ def main() -> int:
           f"{'wall s':>8}{'user s':>8}{'sys s':>7}  time [s]")
     for case in cases:
         measure(case, threads[0])                       # warm the compiled-code cache
+        if a.inertia:
+            with tempfile.TemporaryDirectory() as tmp:
+                r = measure(case, threads[0], Path(tmp) / "ipopt.log")
+            print(f"{case}: {r['inertia_corrections']} of {r['ipopt_log_iterations']} "
+                  "iterations needed an inertia correction (last attempt)", flush=True)
         for t in threads:
             rows = [measure(case, t) for _ in range(a.repeats)]
             med = {k: statistics.median(r[k] for r in rows) for k in

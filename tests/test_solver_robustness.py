@@ -27,6 +27,9 @@ sys.path.insert(0, str(Path(__file__).parent))
 from hairpin import HAIRPIN_RADIUS, hairpin_event  # noqa: E402
 
 FSG = Path("/work/shared/data/tracks/fssim/FSG.yaml")
+# FSG lap of the default car at 260 intervals (bench/bench_mesh.py, 2026-12-16: 80-260 intervals
+# all within 0.085 % of it; solved here it would cost ~10 s of the CI budget).
+FSG_FINE_S = 17.1976
 
 # Mesh convergence: the time changes by < 0.1 % between meshes from 80 to 260 intervals (the
 # criterion of issue 10; collocation of degree 3 converges fast, so the meshes here agree to
@@ -45,13 +48,12 @@ def fsg_103(spec):
     return run(get_event(str(FSG)), spec, 103, fallback=False)
 
 
-def test_fsg_103_converges_without_fallback(fsg_103, spec):
+def test_fsg_103_converges_without_fallback(fsg_103):
     """The root cause was the first guess (n and xi drifting over the lap, breaking
     periodicity): it converges at 103 intervals with the default strategy alone, to the time of
-    a finer mesh within MESH_RTOL."""
+    the finest mesh of the sweep within MESH_RTOL."""
     assert fsg_103.solution.stats["success"] and "fallback" not in fsg_103.solution.stats
-    finer = run(get_event(str(FSG)), spec, 155, fallback=False)
-    assert fsg_103.elapsed_time == pytest.approx(finer.elapsed_time, rel=MESH_RTOL)
+    assert fsg_103.elapsed_time == pytest.approx(FSG_FINE_S, rel=MESH_RTOL)
 
 
 def test_closed_guess_is_periodic(spec):
@@ -79,15 +81,16 @@ def test_hairpin_track_geometry():
     assert 1 / np.abs(line.curvature(s)).max() == pytest.approx(HAIRPIN_RADIUS)
 
 
-@pytest.mark.parametrize("coarse,fine", [(80, 160)])
-def test_hairpin_mesh_sweep(spec, coarse, fine):
-    """A R 4.5 m hairpin on a closed lap: both meshes converge without the fallback, to the
-    same time within MESH_RTOL; the hairpin is driven slower than the point-mass limit of the
-    centreline would allow at full width and faster than walking pace (no spurious low-speed
-    optimum: 5 m/s)."""
+def test_hairpin_default_mesh_is_converged(spec):
+    """A R 4.5 m hairpin on a closed lap: the default mesh (2 m spacing, 93 intervals) and its
+    double both converge without the fallback, to times within MESH_RTOL (the criterion the
+    default spacing was chosen by); the hairpin is driven faster than walking pace (no spurious
+    low-speed optimum: 5 m/s, against about 8 m/s for 1.4 g on a 4.5 m radius)."""
     ev = hairpin_event()
-    a = run(ev, spec, coarse, fallback=False)
-    b = run(ev, spec, fine, fallback=False)
+    n = runner.default_intervals(ev)
+    assert 80 <= n <= 100                      # inside the 80-260 sweep, 2 m spacing
+    a = run(ev, spec, fallback=False)
+    b = run(ev, spec, 2 * n, fallback=False)
     assert a.elapsed_time == pytest.approx(b.elapsed_time, rel=MESH_RTOL)
     assert min(b.solution["v_x"]) > 5.0
 
