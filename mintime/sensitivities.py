@@ -268,6 +268,50 @@ def _indirect(result: RunResult, tr: Transcription, grads, key: str) -> tuple:
     return total, " and ".join(through)
 
 
+def _rederive(spec, key: str, value: float) -> dict:
+    """The file's values with ``key`` changed and the derived values derived again: the checks of
+    :meth:`VehicleSpec.with_values` except the hardpoint kinematics (``vehicle.geometry``: 0.2 s,
+    and what it derives depends on the hardpoints alone, no float key)."""
+    values = dict(spec.raw or spec.values)
+    values[key] = value
+    for check in spec.checks:
+        if getattr(check, "__module__", "") != "vehicle.geometry":
+            check(values, "sensitivity step")
+    return values
+
+
+def _derived_chain(result: RunResult, model, p: np.ndarray, grads, derived) -> dict:
+    """Total d(score, laps)/d(key) of the file's parameters from which others are derived
+    (``ic_angle_rear_drive`` defaults to ``ic_angle_rear``): the direct derivative plus the
+    derived parameters' times their change per unit of the key (the file's checks re-run,
+    :func:`_rederive`; no model build).  Only keys whose change moves a derived
+    parameter are returned."""
+    spec, names = result.spec, model.names("parameters")
+    col = {n: i for i, n in enumerate(names)}
+    if not derived:
+        return {}
+    out = {}
+    for key in names:
+        if key in derived or key not in spec.params or spec.params[key].kind is not float:
+            continue
+        value = float(spec[key])
+        h = 1e-3 * max(abs(value), 1e-3)
+        try:
+            other = _rederive(spec, key, value + h)
+        except InputError:
+            h = -h
+            other = _rederive(spec, key, value + h)
+        dp = np.zeros(len(names))
+        for d in derived:
+            new = other.get(d)
+            if isinstance(new, float) and new != p[col[d]]:
+                dp[col[d]] = (new - p[col[d]]) / h
+        if np.any(dp):
+            dp[col[key]] = 1.0
+            out[key] = grads.p @ dp
+    return out
+
+
 def _switched_off(result: RunResult) -> dict[str, str]:
     """Keys declared by an optional effect that is switched off -> that effect's name."""
     from vehicle.model import EFFECTS
@@ -318,6 +362,8 @@ def compute(result: RunResult, active_ratio: float = 1.0,
     raw = result.spec.raw or {}
     derived = tuple(n for n in names if raw.get(n) is None or raw.get(n) != values[n])
     through, reasons = {n: "parameter" for n in names}, {}
+    for key, grad in _derived_chain(result, m, p, grads, derived).items():
+        table[key], through[key] = grad, "parameter and derived parameters"
     wanted = None if indirect is True else set(indirect or ())
     off = _switched_off(result)
     for key, prm in result.spec.params.items():

@@ -192,6 +192,10 @@ def test_score_sensitivity_signs_and_ranking(skidpad):
     assert "plain number" in reasons["driver.steering_rate_max"]   # scales the control
     assert "not used" in reasons["tyres.relaxation_length_lateral"]  # tyre_relaxation off
     assert "compliance effect is switched off" in reasons["compliance.link_compliance_scale"]
+    # ic_angle_rear_drive is not in the file: derived from ic_angle_rear, whose total
+    # sensitivity then holds both (a +-h change of the file value moves both parameters)
+    assert "ic_angle_rear_drive" in sens.derived
+    assert sens.through["ic_angle_rear"] == "parameter and derived parameters"
     assert any(k.startswith("tyre file") for k in keys)
     assert "tyres.rolling_resistance_coefficient" in keys   # candidate at its null value
 
