@@ -9,7 +9,8 @@ For each event (default car, default mesh unless ``--intervals``) and each of ``
 one cold solve (:func:`mintime.run.run`: ``build_s`` before IPOPT, ``solve_s`` IPOPT, ``total_s``)
 and the sensitivities of its score to every parameter (:func:`mintime.sensitivities.compute`:
 ``sens_build_s`` the transcription and its structured derivatives, ``sens_kkt_s`` the KKT
-assembly, factorisation, adjoint solve and mixed-derivative sweep).  For comparison it times
+assembly, factorisation, adjoint solve and mixed-derivative sweep, ``sens_indirect_s`` the
+values that are no parameter: one model build each, and the derived-value chain).  For comparison it times
 three warm-started re-solves at a parameter changed by 1e-4 (as the tests' finite differences)
 and gives what central differences of every parameter would cost (2 re-solves each; an
 estimate from their median).  The medians over the runs are printed as a table and, with
@@ -56,6 +57,7 @@ def one_run(event_name: str, intervals: int | None) -> dict:
     return {"intervals": len(result.solution.mesh) - 1, "parameters": len(sens.gradient),
             "iterations": result.solution.stats["iterations"], **result.timings,
             "sens_build_s": sens.timings["build_s"], "sens_kkt_s": sens.timings["kkt_s"],
+            "sens_indirect_s": sens.timings["indirect_s"],
             "sens_total_s": sens_total, "warm_resolve_s": statistics.median(warm),
             "variables": sens.kkt["variables"], "kept_rows": sens.kkt["kept_rows"]}
 
@@ -83,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  cold solve: build {med['build_s']:.2f} s, IPOPT {med['solve_s']:.2f} s, "
               f"total {med['total_s']:.2f} s")
         print(f"  sensitivities: derivatives {med['sens_build_s']:.2f} s, KKT "
-              f"{med['sens_kkt_s']:.2f} s, total {med['sens_total_s']:.2f} s "
+              f"{med['sens_kkt_s']:.2f} s, values that are no parameter "
+              f"{med['sens_indirect_s']:.2f} s, total {med['sens_total_s']:.2f} s "
               f"({med['sens_total_s'] / med['total_s']:.2f} x the cold solve)")
         print(f"  warm re-solve {med['warm_resolve_s']:.2f} s: central differences of every "
               f"parameter ~{med['fd_all_estimate_s']:.0f} s")

@@ -197,12 +197,19 @@ def _candidate_null(result: RunResult, key: str) -> float | None:
 def _not_covered(result: RunResult, covered: set[str], reasons: dict[str, str]) -> list[dict]:
     spec = result.spec
 
+    from vehicle.candidates import catalogue
+    magnitudes = {c.parameter for c in catalogue()}
+
     def reason(name: str) -> str:
         null = _candidate_null(result, name)
         if null is not None:
             return (f"candidate effect at its null value {null:g}: its term is left out of "
                     "the model (vehicle/candidates.py); give another value in the file to "
                     "cover it")
+        if name in magnitudes and reasons.get(name, "").startswith("enters"):
+            return ("a candidate effect's magnitude at the value that leaves its term out of "
+                    "the ordinary build (ctx.magnitude, vehicle/candidates.py): any other value "
+                    "changes the model's structure; give one in the file to cover it")
         return reasons.get(name, NOT_A_PARAMETER)
     out = [{"key": p.key, "reason": reason(p.name)}
            for p in spec.params.values()
