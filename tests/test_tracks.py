@@ -506,3 +506,35 @@ def test_self_crossing_against_brute_force() -> None:
             assert (self_crossing(v, closed) is not None) == expected
             seen.add(expected)
     assert seen == {True, False}        # both outcomes exercised
+
+
+def test_error_yaml_cones_out_of_order(tmp_path: Path) -> None:
+    """Cones of one side shuffled (seeded): the midpoints zigzag across the track, their line
+    ~35 times the cone lines' length; refused before smoothing tens of km of zigzag."""
+    import yaml
+
+    th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    inner = (18 * np.column_stack([np.cos(th), np.sin(th)])).tolist()
+    outer = 22 * np.column_stack([np.cos(th), np.sin(th)])
+    outer = outer[np.random.default_rng(1).permutation(40)].tolist()
+    path = _write(tmp_path / "z.yaml", yaml.safe_dump({"cones_left": inner, "cones_right": outer}))
+    with pytest.raises(InputError, match=r"cone lines do not pair up: the line between them is "
+                                         r"\d+ m long against \d+ m of cones"):
+        load_track(path, closed=True)
+
+
+def test_banded_solver_on_a_long_line() -> None:
+    """The LDL^T solve of (W + lam D2^T D2) z = W p on 20 000 points: residual <= 1e-9 of the
+    right-hand side (round-off of a well-conditioned SPD system, lam = 13.9)."""
+    from tracks.smoothing import _banded_solve
+
+    rng = np.random.default_rng(0)
+    n, lam = 20_000, 13.9
+    p, w = rng.standard_normal((n, 2)), rng.uniform(0.5, 2.0, n)
+    z = _banded_solve(lam, p, w)
+    d2 = z[:-2] - 2 * z[1:-1] + z[2:]
+    penalty = np.zeros_like(z)
+    penalty[:-2] += d2
+    penalty[1:-1] -= 2 * d2
+    penalty[2:] += d2
+    assert np.abs(w[:, None] * z + lam * penalty - w[:, None] * p).max() <= 1e-9

@@ -371,6 +371,18 @@ def _prepare(path: Path, points: np.ndarray, labels: list[str], what: str,
     return points, is_closed
 
 
+def _check_pairing(path: Path, mid: np.ndarray, left: np.ndarray, right: np.ndarray,
+                   closed: bool) -> None:
+    """InputError if the midpoints between the cone lines zigzag: their line is more than twice
+    as long as the longer cone line (the sides do not pair up: cones out of order)."""
+    longest = max(vertex_params(c, closed)[-1] for c in (left, right))
+    length = float(vertex_params(mid, closed)[-1])
+    if length > 2.0 * longest + 20.0:
+        raise _fail(path, f"the cone lines do not pair up: the line between them is {length:.0f} m "
+                          f"long against {longest:.0f} m of cones (cones out of driving order); list "
+                          "each side's cones in driving order")
+
+
 def _check_mixed_closure(path: Path, sides: list, flags: list[bool]) -> None:
     """InputError when one cone line closes (auto-detected) and the other does not."""
     if all(flags) or not any(flags):
@@ -491,6 +503,7 @@ def _load_yaml(path: Path, closed: bool | None, name: str) -> ReferenceLine:
         closed = all(flags)
     (left, _), (right, _) = (_prepare(path, c, lab, k, closed) for k, c, lab in sides)
     mid, half = _cone_centreline(left, right, closed)
+    _check_pairing(path, mid, left, right, closed)
     line = smooth_centreline(mid[:, 0], mid[:, 1], half, half, closed=closed)
     _check_crossing(path, line, closed)
     w_left, w_right = _boundary_widths(path, line, left, right, closed)

@@ -115,22 +115,29 @@ def _banded_solve(lam: float, rhs: np.ndarray, weights: np.ndarray | None = None
     if n < 3:
         return rhs.copy()
     main, first, second = _penalty_bands(n)
-    a0, a1, a2 = w + lam * main, lam * first, lam * second
-    d, l1, l2 = np.zeros(n), np.zeros(n), np.zeros(n)   # L[i, i-1] = l1[i], L[i, i-2] = l2[i]
-    for i in range(n):
-        if i >= 2:
-            l2[i] = a2[i - 2] / d[i - 2]
-        if i >= 1:
-            coupling = l2[i] * l1[i - 1] * d[i - 2] if i >= 2 else 0.0
-            l1[i] = (a1[i - 1] - coupling) / d[i - 1]
-        d[i] = a0[i] - l1[i] ** 2 * (d[i - 1] if i >= 1 else 0.0) - l2[i] ** 2 * (d[i - 2] if i >= 2 else 0.0)
+    # Python floats, not numpy scalars: the recurrences are sequential, and scalar numpy
+    # arithmetic made a 50 km line (50 000 nodes, up to 30 reweighted solves) take minutes.
+    a0, a1, a2 = (w + lam * main).tolist(), (lam * first).tolist(), (lam * second).tolist()
+    d, l1, l2 = [0.0] * n, [0.0] * n, [0.0] * n   # L[i, i-1] = l1[i], L[i, i-2] = l2[i]
+    d[0] = a0[0]
+    l1[1] = a1[0] / d[0]
+    d[1] = a0[1] - l1[1] ** 2 * d[0]
+    for i in range(2, n):
+        l2[i] = a2[i - 2] / d[i - 2]
+        l1[i] = (a1[i - 1] - l2[i] * l1[i - 1] * d[i - 2]) / d[i - 1]
+        d[i] = a0[i] - l1[i] ** 2 * d[i - 1] - l2[i] ** 2 * d[i - 2]
     z = rhs * (w[:, None] if rhs.ndim == 2 else w)
-    for i in range(1, n):   # forward: L y = W rhs
-        z[i] -= l1[i] * z[i - 1] + (l2[i] * z[i - 2] if i >= 2 else 0.0)
-    z /= d[:, None] if z.ndim == 2 else d
-    for i in range(n - 2, -1, -1):   # backward: L^T z = y / d
-        z[i] -= l1[i + 1] * z[i + 1] + (l2[i + 2] * z[i + 2] if i + 2 < n else 0.0)
-    return z
+    columns = [z[:, k].tolist() for k in range(z.shape[1])] if z.ndim == 2 else [z.tolist()]
+    for y in columns:
+        y[1] -= l1[1] * y[0]
+        for i in range(2, n):   # forward: L y = W rhs
+            y[i] -= l1[i] * y[i - 1] + l2[i] * y[i - 2]
+        for i in range(n):
+            y[i] /= d[i]
+        y[n - 2] -= l1[n - 1] * y[n - 1]
+        for i in range(n - 3, -1, -1):   # backward: L^T z = y / d
+            y[i] -= l1[i + 1] * y[i + 1] + l2[i + 2] * y[i + 2]
+    return np.column_stack(columns) if z.ndim == 2 else np.array(columns[0])
 
 
 def _periodic_weighted(values: np.ndarray, lam: float, weights: np.ndarray) -> np.ndarray:
