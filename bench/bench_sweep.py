@@ -59,7 +59,8 @@ def warm_vs_cold(values: list[float], intervals: int, tmp: Path, cold_count: int
         t0 = time.perf_counter()
         run(event, spec.with_values(arb_front=v), intervals=intervals)
         cold_run.append(time.perf_counter() - t0)
-    return {"warm_case_s": statistics.median(warm), "warm_iterations": statistics.median(iters_warm),
+    return {"warm_case_s": statistics.median(warm),
+            "warm_iterations": statistics.median(iters_warm),
             "cold_built_case_s": statistics.median(cold_built),
             "cold_iterations": statistics.median(iters_cold),
             "cold_run_s": statistics.median(cold_run), "warm_cases": len(warm)}

@@ -402,7 +402,7 @@ def sweep(event: str, spec: VehicleSpec | str | Path | None, params: dict[str, A
     base = _base(event, ev, path, car, compliant, intervals, untimed_weight)
     cases = make_cases(axes, base)
     _validate(cases, car)
-    workers = workers or os.cpu_count() or 1
+    workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 1:
         raise InputError(f"--workers {workers}: give at least 1")
     with report.out_lock(out_dir):          # one sweep process per directory
@@ -441,14 +441,12 @@ def _run_locked(out_dir: Path, base: dict, axes: list[Axis], cases: list[Case],
 def table(out_dir: Path, store: Store, axes: list[Axis], spec: VehicleSpec | None) -> SweepResult:
     """The grid of ``axes`` as recorded in ``store``."""
     by_key = {r["key"]: r for r in store.rows()}
-    names = [a.name for a in axes]
+    names, grid = [a.name for a in axes], set(cartesian(axes))
     rows = {}
     for row in by_key.values():
         over = row["overrides"]
-        if set(over) == set(names):
-            values = tuple(over[n] for n in names)
-            if values in set(cartesian(axes)):
-                rows[values] = row
+        if set(over) == set(names) and tuple(over[n] for n in names) in grid:
+            rows[tuple(over[n] for n in names)] = row
     units = {a.name: spec.params[a.name].unit for a in axes} if spec is not None else {}
     return SweepResult(out_dir, axes, rows, units)
 

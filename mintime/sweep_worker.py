@@ -1,13 +1,14 @@
 """Solving one case of a sweep in a worker process (local, or a Dask worker on another machine).
 
 Each worker keeps the problems it has built, one per *structure* (:func:`structure_key`: the
-model's CasADi Functions, variable names, scales and bounds, the parameters' names, and what the transcription takes
-from the car outside the model, the width): a case whose changed values are all CasADi
+model's CasADi Functions, variable names, scales and bounds, the parameters' names, and what
+the transcription takes from the car outside the model, the width): a case whose changed values are all CasADi
 parameters (every float key of the vehicle file, and values derived from them such as link
 stiffnesses) reuses the built problem and its compiled derivative code, and is solved with
 ``Solver.solve(parameters=...)`` -- the parameter vector taken from the case's own model, so
 derived values are right.  A string key (``differential``) or a switch (``--compliant``) gives
-another structure and another build.
+another structure and another build.  A car whose values outside the model's parameters equal
+those of a built problem's car (:func:`_signature`) is solved on it without building its model.
 
 Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
 barrier; :data:`WARM_IPOPT`) when the parent sends one of the same structure, else cold from
@@ -27,7 +28,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from mintime.errors import InputError
-from mintime.run import (DEFAULT_INTERVALS, DEFAULT_SPACING, GUESS_MU, _guess, _mirror_check,
+from mintime.run import (GUESS_MU, MAX_TIME_S, _guess, _mirror_check, default_intervals,
                          lap_times, make_problem, score)
 from mintime.sweep_case import Case, file_sha256
 from ocp.model import Model
@@ -38,23 +39,28 @@ from vehicle.model import build_spatial, load
 from vehicle.parameters import VehicleSpec
 
 # Warm start: IPOPT starts from the given primal and dual values (warm_start_init_point) with a
-# small barrier and small pushes off the bounds, so that it does not throw the start away.  On
-# the skid-pad at 30 intervals: 5-16 iterations for a 10-25 % change of arb_front against 40-49
-# cold (see bench/bench_sweep.py).
-WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-5,
-              "warm_start_bound_push": 1e-6, "warm_start_bound_frac": 1e-6,
-              "warm_start_mult_bound_push": 1e-6, "warm_start_slack_bound_frac": 1e-6,
-              "warm_start_slack_bound_push": 1e-6}
+# barrier near the neighbour's final one and tiny pushes off the bounds, so that it does not
+# throw the start away.  Skid-pad, 60 intervals, from arb_front 12000 N/m: +5 % in 10
+# iterations, +33 % in 15, cla 3.0 -> 3.3 m^2 in 15, against 42 cold; with mu_init 1e-5 and
+# pushes 1e-6: 21 (+5 %); 1e-4: 28.  Smaller than 1e-7 gains nothing (9-10 at +5 %).
+WARM_PUSH = 1e-8
+WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-7,
+              "warm_start_bound_push": WARM_PUSH, "warm_start_bound_frac": WARM_PUSH,
+              "warm_start_mult_bound_push": WARM_PUSH, "warm_start_slack_bound_frac": WARM_PUSH,
+              "warm_start_slack_bound_push": WARM_PUSH}
 CAUTIOUS_MU = 0.8        # retry guess: the point mass at 80 % of the friction of the first guess
 MAX_GROUPS = 4           # built problems kept per worker (least recently used dropped)
 
 
 @dataclass
 class _Group:
-    """A built problem of one structure: the transcription and its two solvers."""
+    """A built problem of one structure: the transcription, its two solvers, the names of the
+    model's vehicle parameters and the :func:`_signature` of the car it was built for."""
 
     problem: Problem
     cold: Solver
+    names: tuple[str, ...]
+    signature: tuple
     warm: Solver | None = None
 
 
@@ -64,8 +70,7 @@ _SPECS: dict[tuple[str, str], VehicleSpec] = {}
 
 def intervals_of(event: Event, intervals: int | None) -> int:
     """Mesh intervals of ``event``: given, or the default of :func:`mintime.run.run`."""
-    return intervals or DEFAULT_INTERVALS.get(event.name) or \
-        max(50, int(event.line.length / DEFAULT_SPACING))
+    return intervals or default_intervals(event)
 
 
 def case_spec(case: Case) -> VehicleSpec:
@@ -98,14 +103,42 @@ def structure_key(model: Model, spec: VehicleSpec, case: Case) -> str:
     return h.hexdigest()[:20]
 
 
-def _group(key: str, event: Event, spec: VehicleSpec, model: Model, case: Case) -> tuple[_Group, float]:
+def _signature(spec: VehicleSpec, names: tuple[str, ...], case: Case) -> tuple:
+    """Every value of the car that is not one of the model's parameters ``names`` (strings,
+    switches, points, values read as plain numbers, e.g. ``width``), with the event and mesh.
+
+    The vehicle effects declare a parameter with the car's value of the same name
+    (``Context.p``), so two cars of equal signature build the same structure, and the case's
+    parameter vector is its values of ``names``.  A value that is a parameter only away from
+    its null value (``Context.magnitude``) is outside ``names`` at the null value (another
+    signature: built and keyed anew), inside otherwise (the null value gives exact zeros in the
+    built terms, so the same numbers as the model without them).
+    """
+    rest = sorted((k, repr(v)) for k, v in spec.values.items()
+                  if k not in names and not k.startswith("_"))
+    return (case.event_id, case.intervals, case.untimed_weight, tuple(rest))
+
+
+def _known(spec: VehicleSpec, case: Case) -> str | None:
+    """The structure key of a built problem whose signature is the car's, or None."""
+    for key, group in _GROUPS.items():
+        if _signature(spec, group.names, case) == group.signature:
+            _GROUPS.move_to_end(key)
+            return key
+    return None
+
+
+def _group(key: str, event: Event, spec: VehicleSpec, model: Model,
+           case: Case) -> tuple[_Group, float]:
     """The built problem of structure ``key`` (built now if new); and the build time [s]."""
     if key in _GROUPS:
         _GROUPS.move_to_end(key)
         return _GROUPS[key], 0.0
     t0 = time.perf_counter()
     problem = make_problem(event, spec, model, case.intervals, case.untimed_weight)
-    group = _Group(problem, Solver(Transcription(problem)))
+    names = tuple(n for n in model.names("parameters") if n in spec.values)
+    solver = Solver(Transcription(problem), {"max_wall_time": MAX_TIME_S})
+    group = _Group(problem, solver, names, _signature(spec, names, case))
     _GROUPS[key] = group
     while len(_GROUPS) > MAX_GROUPS:
         _GROUPS.popitem(last=False)
@@ -128,7 +161,7 @@ def _attempt(group: _Group, start: str, params: dict, warm: dict | None, event: 
     problem = group.problem
     if start == "warm":
         if group.warm is None:
-            group.warm = Solver(group.cold.tr, WARM_IPOPT)
+            group.warm = group.cold.with_options(WARM_IPOPT)     # shares the derivatives
         sol = group.warm.solve(params, warm=warm)
     else:
         mu = GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])
@@ -162,16 +195,22 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
     t0 = time.perf_counter()
     event = get_event(case.event)
     spec = case_spec(case)
-    model = build_spatial(spec)
-    key = structure_key(model, spec, case)
-    group, build = _group(key, event, spec, model, case)
-    params = {v.name: v.value for v in model.parameters}
+    key, build = _known(spec, case), 0.0
+    if key is None:                 # a car of a new signature: build its model to key it
+        model = build_spatial(spec)
+        key = structure_key(model, spec, case)
+        group, build = _group(key, event, spec, model, case)
+    else:
+        group = _GROUPS[key]
+    params = {n: float(spec.values[n]) for n in group.names}
     usable = warm is not None and warm.get("structure") == key
     starts = ["warm", "cold"] if usable else ["cold", "cautious"]
     attempts, sol = [], None
     for start in starts:
         sol = _attempt(group, start, params, warm if start == "warm" else None, event, spec)
         st = sol.stats
+        if st["status"] == "User_Requested_Stop":    # Ctrl-C inside IPOPT: not a failed case
+            raise KeyboardInterrupt
         attempts.append({"start": start, "status": st["status"], "success": st["success"],
                          "iterations": st["iterations"], "solve_time_s": st["solve_time_s"]})
         if st["success"]:

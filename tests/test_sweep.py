@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from mintime import cli, sweep as sw, sweep_worker
-from mintime.errors import InputError
+from mintime.errors import InputError, SolveError
 from mintime.run import run
 from mintime.sweep_case import Axis, make_cases, parse_param, snake
 from mintime.sweep_store import FILE, Store
@@ -165,6 +165,12 @@ def test_failed_case_is_recorded_with_status_not_dropped(tmp_path, monkeypatch):
     assert res.best() is None and res.failed() == [(280.0,)]
     again = sw.sweep("acceleration", None, {"mass": [280.0]}, out, workers=1, intervals=N)
     assert again.solved_now == again.failed_now == 0 and again.already == 1
+    args = cli.build_parser().parse_args(["sweep", "acceleration", "--param", "mass=280",
+                                          "--intervals", str(N), "--out", str(out),
+                                          "--workers", "1", "--quiet"])
+    with pytest.raises(SolveError, match=r"no case of the sweep converged \(IPOPT: "
+                                         r"Maximum_Iterations_Exceeded\)"):
+        sw.run(args, sys.stdout, sys.stderr)
 
 
 # ------------------------------------------------------------------------------ errors
@@ -191,6 +197,8 @@ def test_grid_and_value_errors(spec, tmp_path):
         make_cases([], _base(spec))
     with pytest.raises(InputError, match=r"sweep case mass=-1.0: .*mass"):
         sw.sweep("acceleration", None, {"mass": [-1.0]}, tmp_path / "x", workers=1)
+    with pytest.raises(InputError, match=r"--workers 0: give at least 1"):
+        sw.sweep("acceleration", None, {"mass": [280.0]}, tmp_path / "z", workers=0)
     with pytest.raises(InputError, match=r"changed after loading it"):
         sw.sweep("acceleration", spec.with_values(mass=300.0), {"cla": [2.0]}, tmp_path / "y")
 
@@ -269,3 +277,25 @@ def test_study_file_and_report_read_the_same_table(killed, capsys):
     assert cli.main(["sweep", "--report", str(result.out_dir)]) == 0
     assert f"optimum: mass=260: {best:.4f} s" in capsys.readouterr().out
     assert (result.out_dir / "sweep.png").is_file()
+
+
+def test_parameter_vector_and_signature_from_the_car(spec):
+    """The worker solves a car on a built problem with the car's own values of the model's
+    parameters, so it relies on every vehicle parameter being declared with the car's value of
+    the same name (``Context.p``): checked against the built model of changed cars, derived
+    link stiffnesses included (exact: the same floats).  A float change keeps the signature;
+    a string key or a magnitude moved off its null value changes it (another build)."""
+    from vehicle.model import build_spatial
+    case = make_cases([Axis("mass", (280.0,))], _base(spec))[0]
+    base = spec.with_values(compliance=True)
+    names = tuple(n for n in build_spatial(base).names("parameters") if n in base.values)
+    for changes in ({"mass": 300.0, "arb_front": 9000.0}, {"link_compliance_scale": 2.0}):
+        car = base.with_values(**changes)
+        model = build_spatial(car)
+        assert all(v.value == float(car.values[v.name]) for v in model.parameters
+                   if v.name in car.values)
+    sig = sweep_worker._signature(base, names, case)
+    assert sweep_worker._signature(base.with_values(mass=300.0), names, case) == sig
+    assert sweep_worker._signature(base.with_values(differential="locked"), names, case) != sig
+    assert sweep_worker._signature(base.with_values(link_compliance_scale=2.0), names,
+                                   case) != sig
