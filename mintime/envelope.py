@@ -184,14 +184,15 @@ class EnvelopeSolver:
         only the default parameter values (:meth:`solve_envelope` takes others).
     ipopt : dict, optional
         IPOPT options on top of :data:`IPOPT`.
-    compile : bool, optional
+    compile : bool
         Compile the Hessian and Jacobian to machine code (``ocp.jit``: cached per model
-        structure, ~5x faster solves); default :func:`ocp.jit.enabled`.  A first compile takes
-        some 10-30 s, so a one-off structure (a test's tyre change) is faster without.
+        structure) if a compiler is there (:func:`ocp.jit.enabled`).  Off by default: the
+        solves are only ~25 % faster (36 points: 4.1 against 5.6 s of CPU), and a first compile
+        costs more than that (~15 s of CPU; 57 s on the loaded shared machine).
     """
 
     def __init__(self, spec: VehicleSpec, ipopt: dict | None = None,
-                 compile: bool | None = None):
+                 compile: bool = False):
         self.spec = spec
         self.model = model = build_vehicle(spec, name="envelope")
         self.unknowns = [v for v in model.states if v.name != "v_x"] + list(model.algebraics)
@@ -219,7 +220,7 @@ class EnvelopeSolver:
                "f": -w[n] + OVERLAP_WEIGHT * overlap}
         opts = {"ipopt": {**IPOPT, **(ipopt or {})}, "print_time": False}
         self.solver = ca.nlpsol("envelope", "ipopt", nlp, opts)
-        if jit.enabled() if compile is None else compile:
+        if compile and jit.enabled():
             derivatives = [self.solver.get_function(n) for n in ("nlp_hess_l", "nlp_jac_g")]
             hess, jac = jit.compiled_all(derivatives)
             self.solver = ca.nlpsol("envelope", "ipopt", nlp,
@@ -329,7 +330,8 @@ class EnvelopeSolver:
                     cold: list) -> dict:
         """The best converged point from the ``starts`` and from straight running (recorded in
         ``cold`` when that one is the best though neighbours were there); SolveError if none
-        converges."""
+        converges.  (Straight running is tried even when two neighbours agree: at 30 m/s and
+        120 deg both led to an optimum 6 % below the one straight running finds.)"""
         best, status, from_cold = None, "no attempt", False
         for n, start in enumerate(starts + [self.cold_start(v, th, values)]):
             ok, out = self.solve_point(v, th, pvec, start)
@@ -384,7 +386,7 @@ def check_directions(directions: int | Sequence[float]) -> np.ndarray:
 
 def envelope(spec: VehicleSpec, speeds: Sequence[float] = (10.0, 15.0, 20.0, 25.0, 30.0),
              directions: int | Sequence[float] = 36, ipopt: dict | None = None,
-             compile: bool | None = None) -> Envelope:
+             compile: bool = False) -> Envelope:
     """The GG-V envelope of the car ``spec``: quasi-steady limit accelerations per speed and
     direction (module docstring).
 
@@ -399,8 +401,8 @@ def envelope(spec: VehicleSpec, speeds: Sequence[float] = (10.0, 15.0, 20.0, 25.
         right), from 4 to 360, or the angles [rad].
     ipopt : dict, optional
         IPOPT options on top of :data:`IPOPT`.
-    compile : bool, optional
-        Compile the derivatives (see :class:`EnvelopeSolver`; default :func:`ocp.jit.enabled`).
+    compile : bool
+        Compile the derivatives (see :class:`EnvelopeSolver`; default off).
 
     Returns
     -------

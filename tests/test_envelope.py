@@ -3,8 +3,8 @@ form, the car's mirror symmetry, and its command line.
 
 The references are independent of the envelope's NLP: steady circles come from the Newton
 rootfinder of ``tests/steady.py`` on the same time-domain model, the traction limit from the
-course notes' closed form (ch.04 eq.10) as in ``tests/test_vehicle.py``.  The solver is used
-without compiled derivatives (``compile=False``): a test's few points are quicker than a compile.
+course notes' closed form (ch.04 eq.10) as in ``tests/test_vehicle.py``.  The solver runs
+without compiled derivatives (its default): a test's few points are quicker than a compile.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def spec():
 @pytest.fixture(scope="module")
 def solver(spec):
     """One limit NLP of the default car for the module (built once: ~1 s)."""
-    return EnvelopeSolver(spec, compile=False)
+    return EnvelopeSolver(spec)
 
 
 def steady_lateral_limit(spec, speed: float) -> float:
@@ -108,7 +108,7 @@ def test_traction_limit_is_the_closed_form(spec):
     r_t = car["tyre_radius"]
     a_ref = mu * G * a / (L - mu * h)
     a_corrected = mu * G * a / (L - mu * h + 2 * car["wheel_inertia"] * L / (m * r_t**2))
-    env = envelope(car, [15.0], [0.0], compile=False)
+    env = envelope(car, [15.0], [0.0])
     assert env.a_y[0, 0] == pytest.approx(0.0, abs=1e-9)
     assert env.a_x[0, 0] == pytest.approx(a_corrected, rel=1e-4)
     assert env.a_x[0, 0] == pytest.approx(a_ref, rel=5e-3)
@@ -145,7 +145,7 @@ def test_speed_direction_and_structure_errors(solver, spec):
 
 def test_no_convergence_is_a_solve_error(spec):
     """A point that converges from no start is a SolveError naming it and IPOPT's status."""
-    tight = EnvelopeSolver(spec, ipopt={"max_iter": 1}, compile=False)
+    tight = EnvelopeSolver(spec, ipopt={"max_iter": 1})
     with pytest.raises(SolveError, match=r"envelope point at 15 m/s, direction 45.0 deg: IPOPT "
                                          r"did not converge \(Maximum_Iterations_Exceeded\)"):
         tight.solve_envelope([15.0], [math.radians(45.0)])
