@@ -584,3 +584,13 @@ def test_derived_radius_out_of_range(tmp_path):
     with pytest.raises(InputError, match=r"tyres\.tyre_radius = 0\.0132 m \(from tyre file "
                                          r"'.*broken\.tir'\) is outside 0\.05 \.\. 0\.6 m"):
         load(tmp_path / "car.toml")
+
+
+def test_error_slip_range_not_a_number(tmp_path):
+    """Regression (found by the fuzz profile of tests/test_inputs_properties.py): KPUMIN = abc
+    in [LONG_SLIP_RANGE] was kept as a string and compared with KPUMAX (TypeError); the
+    range sections are numeric like the coefficient sections."""
+    path = _broken(tmp_path, r"^KPUMIN(\s*=\s*)\S+", r"KPUMIN\g<1>abc")
+    with pytest.raises(InputError, match=r"broken\.tir' \[LONG_SLIP_RANGE\] KPUMIN = 'abc' is "
+                                         r"not a number"):
+        read_tir(path)

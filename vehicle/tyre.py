@@ -244,8 +244,9 @@ def _parse(text: str, path: Path, lines: dict[str, int] | None = None
     return sections
 
 
-_COEFF_SECTIONS = NUMERIC_SECTIONS + ("LONG_SLIP_RANGE", "SLIP_ANGLE_RANGE", "VERTICAL_FORCE_RANGE",
-                                     "INCLINATION_ANGLE_RANGE", "MODEL")
+_RANGE_SECTIONS = ("LONG_SLIP_RANGE", "SLIP_ANGLE_RANGE", "VERTICAL_FORCE_RANGE",
+                   "INCLINATION_ANGLE_RANGE")   # numbers only, like NUMERIC_SECTIONS
+_COEFF_SECTIONS = NUMERIC_SECTIONS + _RANGE_SECTIONS + ("MODEL",)
 
 
 def _duplicate(path: Path, key: str, section: str, number: int,
@@ -306,7 +307,7 @@ def _check(tir: TirData) -> None:
         if name not in tir.sections:
             raise InputError(f"tyre file '{tir.path}' has no [{name}] section; a Magic Formula "
                              f"property file needs {', '.join(f'[{s}]' for s in REQUIRED_SECTIONS)}")
-    for name in NUMERIC_SECTIONS:
+    for name in NUMERIC_SECTIONS + _RANGE_SECTIONS:
         for key, value in tir.sections.get(name, {}).items():
             if not isinstance(value, float):
                 raise InputError(f"tyre file '{tir.path}' [{name}] {key} = {value!r} is not a "
@@ -360,7 +361,7 @@ def _check_coefficient(tir: TirData, key: str, value: float) -> None:
         raise InputError(f"{where} is outside 0 .. {SCALING_MAX:g} (a scaling factor, 1: as "
                          f"fitted, Pacejka 2012 §4.3.2); check the file")
     for lo_key, hi_key in (("KPUMIN", "KPUMAX"), ("ALPMIN", "ALPMAX")):
-        if key == hi_key and not tir.get(lo_key, -math.inf) < value:
+        if key == hi_key and not tir.number(lo_key, -math.inf) < value:
             raise InputError(f"{where} is not above {lo_key} = {tir.get(lo_key)!r}; the fitted "
                              f"range must not be empty")
 
