@@ -230,7 +230,7 @@ def _not_covered(result: RunResult, covered: set[str], reasons: dict[str, str]) 
 
 def _indirect(result: RunResult, tr: Transcription, grads, key: str) -> tuple:
     """d(score, laps)/d(key) of a vehicle value that is no parameter of the model, through what
-    it changes: the NLP's bounds (``speed_max``, the driver's limits, the car's width on the
+    it changes: the NLP's bounds (``speed_max``, ``steering_wheel_max``, the car's width on the
     track) and the parameters derived from it, each by the exact derivative of the optimum with
     respect to them (``grads``), times the change per unit of the key (a difference quotient of
     two builds, exact where the bounds are linear in the key).
@@ -240,13 +240,8 @@ def _indirect(result: RunResult, tr: Transcription, grads, key: str) -> tuple:
     """
     spec, p0 = result.spec, np.array([result.solution.parameters[v.name]
                                       for v in tr.problem.model.parameters])
-    value = float(spec[key])
-    h = 1e-3 * max(abs(value), 1e-3)
-    try:
-        other = dataclasses.replace(result, spec=spec.with_values(**{key: value + h}))
-    except InputError:
-        h = -h
-        other = dataclasses.replace(result, spec=spec.with_values(**{key: value + h}))
+    h = _step(spec, key)
+    other = dataclasses.replace(result, spec=_rederive(spec, key, float(spec[key]) + h))
     tr2 = transcription_of(other)
     m, m2 = tr.problem.model, tr2.problem.model
     if m.names("parameters") != m2.names("parameters") or tr.V.numel() != tr2.V.numel() \
@@ -275,16 +270,25 @@ def _indirect(result: RunResult, tr: Transcription, grads, key: str) -> tuple:
     return total, " and ".join(through)
 
 
-def _rederive(spec, key: str, value: float) -> dict:
-    """The file's values with ``key`` changed and the derived values derived again: the checks of
-    :meth:`VehicleSpec.with_values` except the hardpoint kinematics (``vehicle.geometry``: 0.2 s,
-    and what it derives depends on the hardpoints alone, no float key)."""
-    values = dict(spec.raw or spec.values)
-    values[key] = value
+def _step(spec, key: str) -> float:
+    """Difference step of a file value: 1e-3 of it (1e-6 at zero), downwards at its upper limit."""
+    value, prm = float(spec[key]), spec.params[key]
+    h = 1e-3 * max(abs(value), 1e-3)
+    return -h if prm.hi is not None and value + h > prm.hi else h
+
+
+def _rederive(spec, key: str, value: float):
+    """``spec`` with ``key`` at ``value`` and the derived values derived again: the checks of
+    :meth:`VehicleSpec.with_values`, but with kinematics off not the hardpoint check
+    (``vehicle.geometry``: 0.2 s, and it then derives nothing)."""
+    raw = dict(spec.raw or spec.values)
+    raw[key] = value
+    values = dict(raw)
+    skip = "" if spec.values.get("kinematics") else "vehicle.geometry"
     for check in spec.checks:
-        if getattr(check, "__module__", "") != "vehicle.geometry":
-            check(values, "sensitivity step")
-    return values
+        if getattr(check, "__module__", "") != skip:
+            check(values, f"sensitivity step of {key}")
+    return dataclasses.replace(spec, values=values, raw=raw)
 
 
 def _derived_chain(result: RunResult, model, p: np.ndarray, grads, derived) -> dict:
@@ -301,13 +305,8 @@ def _derived_chain(result: RunResult, model, p: np.ndarray, grads, derived) -> d
     for key in names:
         if key in derived or key not in spec.params or spec.params[key].kind is not float:
             continue
-        value = float(spec[key])
-        h = 1e-3 * max(abs(value), 1e-3)
-        try:
-            other = _rederive(spec, key, value + h)
-        except InputError:
-            h = -h
-            other = _rederive(spec, key, value + h)
+        h = _step(spec, key)
+        other = _rederive(spec, key, float(spec[key]) + h).values
         dp = np.zeros(len(names))
         for d in derived:
             new = other.get(d)
