@@ -481,7 +481,7 @@ def write(sens: Sensitivities, result: RunResult, out_dir: Path) -> dict:
 # ------------------------------------------------------------------------------ command
 def add_command(sub) -> None:
     """Add ``mintime sensitivities`` to the subparsers ``sub``."""
-    from mintime.cli import intervals_arg
+    from mintime.cli import UNTIMED_HELP, intervals_arg, untimed_weight_arg
     cmd = sub.add_parser(
         "sensitivities", help="d(score)/d(value) for every numeric vehicle value",
         description="Solve the event once and rank every numeric vehicle value by the change "
@@ -498,6 +498,8 @@ def add_command(sub) -> None:
                           "results/EVENT-sensitivities/)")
     cmd.add_argument("--compliant", action="store_true",
                      help="elastic suspension links and steering shaft ([effects] compliance)")
+    cmd.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
+                     help=UNTIMED_HELP)
     cmd.add_argument("--top", metavar="K", type=int, default=None,
                      help="print only the K largest effects (the files hold all)")
     cmd.add_argument("--no-indirect", action="store_true",
@@ -519,7 +521,8 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
         spec = spec.with_values(compliance=True)
     out_dir = args.out if args.out is not None else Path("results") / f"{event.name}-sensitivities"
     report.check_out_dir(out_dir, FILES)
-    result = runner.run(event, spec, args.intervals, None if args.quiet else stderr)
+    result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
+                        untimed_weight=args.untimed_weight)
     sens = compute(result, indirect=not args.no_indirect)
     write(sens, result, out_dir)
     print(format_table(sens, out_dir, args.top), file=stdout)

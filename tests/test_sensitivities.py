@@ -249,3 +249,5 @@ def test_command_errors(tmp_path, capsys):
     assert main(["sensitivities", "acceleration", "--out", str(foreign)]) == 2
     assert "holds files mintime did not write" in capsys.readouterr().err
     assert (foreign / "notes.txt").read_text() == "mine"
+    assert main(["sensitivities", "skidpad", "--untimed-weight", "2"]) == 2   # as solve's
+    assert "must be a number in (0, 1]" in capsys.readouterr().err
