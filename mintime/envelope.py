@@ -487,8 +487,11 @@ def _colours(n: int) -> list:
 
 def summary(env: Envelope, spec: VehicleSpec) -> dict:
     """``envelope.json``: the car, the limits per speed [m/s^2 and g], iterations, timing."""
+    left, right = env.limit(90.0), env.limit(270.0)
     limits = {f"{v:g}": {"max_ax_m_s2": float(env.a_x[i].max()),
                          "max_braking_m_s2": float(-env.a_x[i].min()),
+                         "ay_at_ax0_left_m_s2": float(left[i]),
+                         "ay_at_ax0_right_m_s2": float(right[i]),
                          "max_ay_left_m_s2": float(env.a_y[i].max()),
                          "max_ay_right_m_s2": float(-env.a_y[i].min())}
               for i, v in enumerate(env.speeds)}
@@ -572,12 +575,15 @@ def add_command(sub) -> None:
 
 
 def format_table(env: Envelope, out_dir: Path) -> str:
-    """The limits per speed in g, the solver's effort and where the files are."""
-    lines = ["  speed [km/h]   max ax [g]  max braking [g]  max ay left [g]  max ay right [g]"]
+    """The limits per speed in g (``ay, ax=0``: the directions nearest 90 and 270 deg, the
+    steady-circle limits when the directions include them), the solver's effort, the files."""
+    left, right = env.limit(90.0) / G, env.limit(270.0) / G
+    lines = ["  speed [km/h]  max ax [g]  max braking [g]  ay, ax=0 left [g]  right [g]"
+             "  max |ay| [g]"]
     for i, v in enumerate(env.speeds):
-        lines.append(f"  {v * 3.6:>12.1f} {env.a_x[i].max() / G:>12.3f} "
-                     f"{-env.a_x[i].min() / G:>16.3f} {env.a_y[i].max() / G:>16.3f} "
-                     f"{-env.a_y[i].min() / G:>17.3f}")
+        lines.append(f"  {v * 3.6:>12.1f} {env.a_x[i].max() / G:>11.3f} "
+                     f"{-env.a_x[i].min() / G:>16.3f} {left[i]:>18.3f} {right[i]:>10.3f} "
+                     f"{np.abs(env.a_y[i]).max() / G:>13.3f}")
     n = env.a_x.size
     lines += [f"  solver: {n} points, {int(env.iterations.sum())} IPOPT iterations, "
               f"{env.solve_time_s:.1f} s",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import math
 
 import numpy as np
@@ -180,7 +181,7 @@ def test_command_writes_csv_plot_and_summary(tmp_path, capsys, no_jit, solver):
     out = tmp_path / "env"
     assert main(["envelope", "--speeds", "15", "--directions", "4", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "synthetic" in printed and "max ay left [g]" in printed
+    assert "synthetic" in printed and "ay, ax=0 left [g]" in printed
     assert sorted(p.name for p in out.iterdir()) == ["envelope.csv", "envelope.json",
                                                      "envelope.png"]
     lines = (out / "envelope.csv").read_text().splitlines()
@@ -191,6 +192,10 @@ def test_command_writes_csv_plot_and_summary(tmp_path, capsys, no_jit, solver):
     for k, row in enumerate(rows):
         assert float(row["ax [m/s^2]"]) == pytest.approx(ref.a_x[0, k], rel=1e-5, abs=1e-6)
         assert float(row["ay [g]"]) == pytest.approx(ref.a_y[0, k] / G, rel=1e-5, abs=1e-6)
+    info = json.loads((out / "envelope.json").read_text())
+    assert "synthetic" in info["note"] and info["directions"] == 4
+    assert info["limits_by_speed"]["15"]["ay_at_ax0_left_m_s2"] == pytest.approx(ref.a_y[0, 1],
+                                                                                 rel=1e-5)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]   # no temporaries
 
 
