@@ -140,6 +140,8 @@ def _full_hessian(H: ca.DM) -> ca.DM:
     sp = H.sparsity()
     if sp.is_triu() or sp.is_tril():
         return H + H.T - ca.diag(ca.diag(H))
+    if float(ca.mmax(ca.fabs(H - H.T))) > 1e-12 * (1.0 + float(ca.mmax(ca.fabs(H)))):
+        raise ValueError("hess_lag gives neither one triangle nor a symmetric matrix")
     return H
 
 

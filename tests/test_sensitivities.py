@@ -93,6 +93,10 @@ def test_tiny_nlp_errors():
     kkt = KKTSensitivity(x, p, f, g, pt)
     with pytest.raises(ValueError, match=r"phi must be a Function of \(x, p\) with 3 and 3"):
         kkt.gradient(ca.Function("bad", [x], [x[0]]))
+    lf, lg = ca.SX.sym("lf"), ca.SX.sym("lg", 2)
+    skew = ca.Function("skew", [x, p, lf, lg], [ca.DM([[2, 1, 0], [0, 2, 0], [1, 0, 2]])])
+    with pytest.raises(ValueError, match="neither one triangle nor a symmetric matrix"):
+        KKTSensitivity(x, p, f, g, pt, hess_lag=skew)
     # the same equality twice: its multiplier is not unique, the KKT matrix singular
     y, q = ca.SX.sym("y", 2), ca.SX.sym("q")
     g2 = ca.vertcat(y[0] - q, y[0] - q)
