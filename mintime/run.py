@@ -26,7 +26,7 @@ from vehicle.symmetry import mirror
 DEFAULT_INTERVALS = {"skidpad": 60, "acceleration": 30}  # < 0.1 % from N to 2N (tests)
 # m per mesh interval on other tracks, chosen by convergence (issue 10): doubling the mesh from
 # this spacing changes the lap time by < 0.1 % with a margin of 2 or more (bench/bench_mesh.py:
-# FSG 154 -> 308 intervals 0.02 %, the R 4.5 m hairpin test track 94 -> 188 0.04 %; TUM's
+# FSG 154 -> 308 intervals 0.033 %, the R 4.5 m hairpin test track 93 -> 186 0.030 %; TUM's
 # handling track and berlin_2018 3 m -> 1 m 0.015 % and 0.0002 %); the old 1 m cost 2-3 x more.
 DEFAULT_SPACING = 2.0
 # Regularisation of the driver's input rates [s]: w * mean((rate / scale)^2) is added to the
