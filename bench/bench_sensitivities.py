@@ -10,10 +10,10 @@ one cold solve (:func:`mintime.run.run`: ``build_s`` before IPOPT, ``solve_s`` I
 and the sensitivities of its score to every parameter (:func:`mintime.sensitivities.compute`:
 ``sens_build_s`` the transcription and its structured derivatives, ``sens_kkt_s`` the KKT
 assembly, factorisation, adjoint solve and mixed-derivative sweep, ``sens_indirect_s`` the
-values that are no parameter: one model build each, and the derived-value chain).  For comparison it times
-three warm-started re-solves at a parameter changed by 1e-4 (as the tests' finite differences)
-and gives what central differences of every parameter would cost (2 re-solves each; an
-estimate from their median).  The medians over the runs are printed as a table and, with
+values that are no parameter: one model build each, and the derived-value chain).  For
+comparison it times three warm-started re-solves at a parameter changed by 1e-4 (as the tests'
+finite differences) and gives what central differences of every parameter would cost (2
+re-solves each; an estimate from their median).  The medians over the runs are printed as a table and, with
 ``--out``, written as JSON.  The machine (CPUs, Python, CasADi) and the load average are
 printed: on a shared machine the times are only as good as the load is low.
 """

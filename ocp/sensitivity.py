@@ -293,8 +293,9 @@ class KKTSensitivity:
             ``p`` (``k x np``), ``lbx``, ``ubx`` (``k x n``), ``lbg``, ``ubg`` (``k x m``).
         """
         if phi.n_in() != 2 or phi.numel_in(0) != self.n or phi.numel_in(1) != self.np:
+            sizes = [phi.numel_in(i) for i in range(phi.n_in())]
             raise ValueError(f"phi must be a Function of (x, p) with {self.n} and {self.np} "
-                             f"values; got inputs of {[phi.numel_in(i) for i in range(phi.n_in())]}")
+                             f"values; got inputs of {sizes}")
         pt = self.point
         xs, ps = ca.MX.sym("x", self.n), ca.MX.sym("p", self.np)
         out = phi(xs, ps)
