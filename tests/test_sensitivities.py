@@ -14,9 +14,10 @@ import pytest
 
 from mintime import run as runner
 from mintime.cli import main
-from mintime.errors import InputError
+from mintime import sensitivities
+from mintime.errors import InputError, SolveError
 from mintime.sensitivities import STEPS, compute, realistic_change, row, transcription_of
-from ocp.sensitivity import KKTSensitivity, NLPPoint
+from ocp.sensitivity import SINGULAR, KKTSensitivity, NLPPoint
 from ocp.solve import Solver
 from tracks.events import get_event
 from vehicle import model as vehicle_model
@@ -218,11 +219,17 @@ def test_realistic_change_per_unit():
 
 
 @pytest.mark.slow
-def test_compute_needs_the_dual_values(skidpad):
+def test_compute_errors(skidpad, monkeypatch):
     result = skidpad[1]
     bare = dataclasses.replace(result, solution=dataclasses.replace(result.solution, warm={}))
     with pytest.raises(InputError, match="holds no primal and dual values"):
         compute(bare)
+
+    def singular(*args, **kwargs):
+        raise ValueError(SINGULAR)
+    monkeypatch.setattr(sensitivities, "KKTSensitivity", singular)
+    with pytest.raises(SolveError, match="no sensitivities of 'skidpad': the KKT matrix"):
+        compute(result, indirect=False)
 
 
 # --------------------------------------------------------------------------- the command
