@@ -194,7 +194,7 @@ class EnvelopeSolver:
     def __init__(self, spec: VehicleSpec, ipopt: dict | None = None,
                  compile: bool = False):
         self.spec = spec
-        self.model = model = build_vehicle(spec, name="envelope")
+        self.model = model = build_vehicle(steady_spec(spec), name="envelope")
         self.unknowns = [v for v in model.states if v.name != "v_x"] + list(model.algebraics)
         n = len(self.unknowns)
         w = ca.SX.sym("w", n + 1)                        # scaled unknowns and rho
@@ -216,7 +216,7 @@ class EnvelopeSolver:
         eqs = ca.vertcat(quasi_steady_equations(model, x, z, p), ray)
         overlap = model.outputs(x=x, u=u, z=z, p=p)["pedal_overlap"]
         self.n_eq = eqs.numel()
-        nlp = {"x": w, "p": ca.vertcat(speed, theta, p), "g": ca.vertcat(eqs, cons),
+        nlp = {"x": w, "p": ca.vertcat(speed, theta, p), "g": ca.densify(ca.vertcat(eqs, cons)),
                "f": -w[n] + OVERLAP_WEIGHT * overlap}
         opts = {"ipopt": {**IPOPT, **(ipopt or {})}, "print_time": False}
         self.solver = ca.nlpsol("envelope", "ipopt", nlp, opts)
@@ -349,9 +349,18 @@ class EnvelopeSolver:
         return best
 
 
+def steady_spec(spec: VehicleSpec) -> VehicleSpec:
+    """``spec`` with ``[effects] tyre_relaxation`` off: in a quasi-steady state the relaxed
+    slips equal the kinematic ones (Pacejka 2012 ch. 7: the lag only delays them), so the
+    envelope is that of the car without the lag, and the slopes of :func:`stability` need the
+    slips as functions of the velocities (the relaxed slips are states)."""
+    return spec.with_values(tyre_relaxation=False) if spec.values.get("tyre_relaxation") \
+        else spec
+
+
 def parameter_vector(model: Model, spec: VehicleSpec) -> np.ndarray:
     """The model's parameter vector with the values of ``spec`` (the same structure)."""
-    built = build_vehicle(spec, name="values")
+    built = build_vehicle(steady_spec(spec), name="values")
     if built.names("parameters") != model.names("parameters") or \
             built.names("algebraics") != model.names("algebraics"):
         raise InputError("the vehicle given to the envelope solver switches other [effects] "

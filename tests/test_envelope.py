@@ -22,7 +22,7 @@ from mintime.cli import main
 from mintime.envelope import EnvelopeSolver, check_directions, directions_arg, envelope, \
     speeds_arg
 from mintime.errors import InputError, SolveError
-from tests.steady import solve_steady, steady_turn
+from tests.steady import evaluate, solve_steady, steady_turn
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir
 
@@ -127,6 +127,32 @@ def test_left_and_right_limits_are_mirror_images(solver):
     assert np.all(a.a_y[0] > 3.0)
     assert b.a_x[0] == pytest.approx(a.a_x[0], rel=1e-5, abs=1e-6)
     assert b.a_y[0] == pytest.approx(-a.a_y[0], rel=1e-5)
+
+
+def test_limit_points_are_quasi_steady_states_of_the_relaxed_model(solver, spec):
+    """With ``[effects] tyre_relaxation`` the envelope is solved without the lag (its relaxed
+    slips equal the kinematic ones in a quasi-steady state).  Check that claim on the model
+    with the lag: at each limit point, with the relaxed slips set to the kinematic ones, every
+    derivative is what the quasi-steady state asks -- v_y', psi_dot' and the relaxed slips'
+    derivatives 0, omega' = omega v_x'/v_x -- and v_x' is the point's ax.  Tolerance 1e-7 in
+    SI (IPOPT's tol 1e-9 on scaled equations); the points are limits of 10-17 m/s^2, and the
+    lag's derivatives are (V / sigma) times a slip difference, so a wrong slip would show."""
+    env = solver.solve_envelope([15.0], np.radians([0.0, 60.0, 90.0, 180.0]))
+    relaxed = build_vehicle(spec.with_values(tyre_relaxation=True))
+    p = relaxed.parameter_values()
+    for k in range(len(env.directions)):
+        c = {n: v[0, k] for n, v in env.channels.items()}
+        x = {n: c[n] for n in relaxed.names("states") if n in c}
+        x.update({f"{s}_relaxed_{w}": c[f"{s}_{w}"] for s in ("alpha", "kappa") for w in WHEELS})
+        out = evaluate(relaxed, p, x, {n: c[n] for n in relaxed.names("algebraics")})
+        xdot = dict(zip(relaxed.names("states"), out["xdot"]))
+        assert xdot["v_x"] == pytest.approx(env.a_x[0, k], abs=1e-7)
+        assert np.abs(out["res"]).max() < 1e-6                      # Newton's law [N]
+        for name in ("v_y", "psi_dot", *(n for n in xdot if "_relaxed_" in n)):
+            assert xdot[name] == pytest.approx(0.0, abs=1e-7), name
+        for name in SPIN:
+            assert xdot[name] == pytest.approx(c[name] * xdot["v_x"] / c["v_x"], abs=1e-6)
+    assert env.a_y[0, 2] > 1.3 * G
 
 
 def test_speed_direction_and_structure_errors(solver, spec):
