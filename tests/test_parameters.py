@@ -186,14 +186,13 @@ def test_vehicle_file_not_text(tmp_path, content, match):
         load(path)
 
 
-def test_deeply_nested_is_an_input_error(monkeypatch, tmp_path):
+def test_deeply_nested_is_an_input_error(tmp_path):
     """tomllib recurses per nesting level: a RecursionError is turned into an InputError
     (provoked here with a low recursion limit and a few hundred nested arrays, which is what
     a pathological file does at the default limit on a smaller stack)."""
     import sys
     path = tmp_path / "car.toml"
     path.write_text("x = " + "[" * 400 + "]" * 400 + "\n")
-    monkeypatch.setattr(sys, "getrecursionlimit", sys.getrecursionlimit)
     limit = sys.getrecursionlimit()
     sys.setrecursionlimit(250)
     try:
