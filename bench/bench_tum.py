@@ -11,7 +11,7 @@ Nothing is fetched at run time.  Setup, once (TUM's code needs numpy < 1.24; it 
 
     git clone https://github.com/TUMFTM/global_racetrajectory_optimization PATH
     python3 -m venv /tmp/tum-venv
-    /tmp/tum-venv/bin/pip install "numpy<1.24" "casadi==3.8.2" "scipy==1.10.1" matplotlib \\
+    /tmp/tum-venv/bin/pip install "numpy<1.24" "casadi==3.8.2" scipy matplotlib \\
         trajectory_planning_helpers==0.76 scikit-learn quadprog==0.1.12
 
 The runs are interleaved (TUM, mintime, TUM, ...) and each tool is in its own process, so they
@@ -46,7 +46,24 @@ def tum_script(checkout: Path, track: str, ini: str) -> str:
     src = src.replace("pkg_resources.require(dependencies)", "pass  # bench: one casadi for both")
     src = src.replace("# set import options", "plot_opts = {k: False for k in plot_opts}\n"
                                               "# set import options", 1)
-    return src
+    return SCIPY_SHIM + src
+
+
+# Compatibility of TUM's 2020 code with today's libraries, applied to the copy only:
+# trajectory_planning_helpers 0.76 gives scipy's euclidean a (2, 1) array, which scipy >= 1.8
+# refuses (and no older scipy is built for Python 3.11): the inputs are ravelled; numpy 1.23 makes
+# object arrays of its ragged bound lists, which casadi 3.8 takes for a symbolic call (the solver
+# is then never evaluated): they are flattened to float arrays before the call.
+SCIPY_SHIM = """import numpy as _np, scipy.spatial.distance as _dist, casadi as _ca
+_euclidean = _dist.euclidean
+_dist.euclidean = lambda u, v, w=None: _euclidean(_np.ravel(u), _np.ravel(v), w)
+_call = _ca.Function.__call__
+def _flat(v):
+    if isinstance(v, _np.ndarray) and v.dtype == object:
+        return _np.concatenate([_np.ravel(_np.asarray(e, dtype=float)) for e in v])
+    return v
+_ca.Function.__call__ = lambda self, *a, **k: _call(self, *a, **{n: _flat(v) for n, v in k.items()})
+"""
 
 
 def run_tum(checkout: Path, python: str, track: str, spacing: float) -> dict:
