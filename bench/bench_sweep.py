@@ -1,10 +1,12 @@
 """Benchmark of ``mintime sweep``: warm against cold solves, and 1 against 2 workers.
 
 1. A 1-D sweep of ``arb_front`` (``--cases`` values, default 20) on the skid-pad: the median
-   wall time per case of the sweep's warm-started cases (one built problem, started from the
-   solved neighbour's primal and dual values) against the median of cold solves of the same
-   cases -- on the same built problem from the point-mass guess (IPOPT alone), and as separate
-   ``mintime solve`` runs (``mintime.run.run``: build and solve).  Target: warm <= 40 % of cold.
+   time per case of warm-started cases (one built problem, started from the solved
+   neighbour's primal and dual values) against cold solves of the same cases on the same
+   built problem from the point-mass guess, each pair solved one after the other (so that
+   both see the same load), and against separate ``mintime solve`` runs
+   (``mintime.run.run``: build and solve); then the sweep itself (files, table).  Target:
+   warm <= 40 % of cold.
 2. The whole sweep's wall time with 1 worker (in this process) and with 2 (a LocalCluster,
    its start included), each in a fresh directory; the speed-up.
 3. ``--big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
@@ -41,29 +43,47 @@ def _cases(out: Path) -> list[dict]:
     return [json.loads(p.read_text()) for p in sorted((out / "cases").glob("*/summary.json"))]
 
 
+def _warm(out: dict, case) -> dict:
+    return {"structure": out["structure"], "from": case.key, **out["solution"].warm}
+
+
 def warm_vs_cold(values: list[float], intervals: int, tmp: Path, cold_count: int) -> dict:
-    """Median per-case wall time: warm in the sweep, cold on the built problem, cold run()."""
-    out = tmp / "warm"
-    sweep("skidpad", None, {"arb_front": values}, out, workers=1, intervals=intervals)
-    infos = _cases(out)
-    warm = [i["case_total_time_s"] for i in infos if i["warm_from"]]
-    iters_warm = [i["iterations"] for i in infos if i["warm_from"]]
+    """Per case: warm from the previous case's solution and, for ``cold_count`` of them, cold
+    from the point-mass guess on the same built problem right after (paired, so that both see
+    the same load on a shared machine); then a cold ``run()`` (build and solve) of each of
+    those.  Medians of the worker's wall time per case, of IPOPT's, and of the iterations."""
+    cases = _case_objects(values, intervals)
+    prev = sweep_worker.solve_case(cases[0], None)          # builds the problem
+    picks = set(range(1, len(cases), max(1, (len(cases) - 1) // cold_count))[:cold_count])
+    warm, cold, ratio, runs = [], [], [], []
     spec, event = load(None), get_event("skidpad")
-    picks = values[1::max(1, len(values) // cold_count)][:cold_count]
-    cold_built, cold_run, iters_cold = [], [], []
-    for v in picks:      # cold on the problem the sweep built (the worker's cache)
-        case = next(c for c in _case_objects(values, intervals) if c.overrides[0][1] == v)
-        res = sweep_worker.solve_case(case, None)
-        cold_built.append(res["total_time_s"])
-        iters_cold.append(sum(a["iterations"] for a in res["attempts"]))
-        t0 = time.perf_counter()
-        run(event, spec.with_values(arb_front=v), intervals=intervals)
-        cold_run.append(time.perf_counter() - t0)
-    return {"warm_case_s": statistics.median(warm),
-            "warm_iterations": statistics.median(iters_warm),
-            "cold_built_case_s": statistics.median(cold_built),
-            "cold_iterations": statistics.median(iters_cold),
-            "cold_run_s": statistics.median(cold_run), "warm_cases": len(warm)}
+    for i, case in enumerate(cases[1:], start=1):
+        out = sweep_worker.solve_case(case, _warm(prev, cases[i - 1]))
+        warm.append(out)
+        if i in picks:
+            c = sweep_worker.solve_case(case, None)
+            cold.append(c)
+            ratio.append(out["total_time_s"] / c["total_time_s"])
+            t0 = time.perf_counter()
+            run(event, spec.with_values(arb_front=values[i]), intervals=intervals)
+            runs.append(time.perf_counter() - t0)
+        prev = out
+
+    def med(outs, what):
+        if what == "iterations":
+            return statistics.median(sum(a["iterations"] for a in o["attempts"]) for o in outs)
+        if what == "ipopt":
+            return statistics.median(sum(a["solve_time_s"] for a in o["attempts"]) for o in outs)
+        return statistics.median(o["total_time_s"] for o in outs)
+    out_dir = tmp / "sweep"
+    t0 = time.perf_counter()
+    sweep("skidpad", None, {"arb_front": values}, out_dir, workers=1, intervals=intervals)
+    in_sweep = [i["case_total_time_s"] for i in _cases(out_dir) if i["warm_from"]]
+    return {"warm_case_s": med(warm, "total"), "warm_ipopt_s": med(warm, "ipopt"),
+            "warm_iterations": med(warm, "iterations"), "cold_case_s": med(cold, "total"),
+            "cold_ipopt_s": med(cold, "ipopt"), "cold_iterations": med(cold, "iterations"),
+            "paired_ratio": statistics.median(ratio), "cold_run_s": statistics.median(runs),
+            "sweep_warm_case_s": statistics.median(in_sweep)}
 
 
 def _case_objects(values: list[float], intervals: int):
@@ -74,12 +94,16 @@ def _case_objects(values: list[float], intervals: int):
     return make_cases([Axis("arb_front", tuple(values))], base)
 
 
-def wall(values: list[float], intervals: int, tmp: Path, workers: int) -> float:
-    """Wall time of the whole sweep in a fresh directory [s]."""
+def wall(values: list[float], intervals: int, tmp: Path, workers: int) -> tuple[float, float]:
+    """Wall time of the whole sweep in a fresh directory [s], and the CPU time of the busiest
+    worker's solves [s] (what the wall time would be on idle cores, less start-up)."""
     out = tmp / f"wall{workers}-{time.monotonic_ns()}"
     t0 = time.perf_counter()
     sweep("skidpad", None, {"arb_front": values}, out, workers=workers, intervals=intervals)
-    return time.perf_counter() - t0
+    cpu: dict[str, float] = {}
+    for info in _cases(out):
+        cpu[info["worker"]] = cpu.get(info["worker"], 0.0) + info["case_cpu_time_s"]
+    return time.perf_counter() - t0, max(cpu.values())
 
 
 def big(tmp: Path) -> dict:
@@ -117,18 +141,23 @@ def main() -> None:
         m = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
         print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals "
               f"(median of {args.repeat} run(s); shared machine: times inflated)")
-        print(f"  warm case (sweep)           {m['warm_case_s']:7.2f} s  "
-              f"{m['warm_iterations']:.0f} iterations  ({m['warm_cases']:.0f} warm cases)")
-        print(f"  cold case (built problem)   {m['cold_built_case_s']:7.2f} s  "
-              f"{m['cold_iterations']:.0f} iterations  -> warm/cold "
-              f"{100 * m['warm_case_s'] / m['cold_built_case_s']:.0f} %")
-        print(f"  cold run() (build + solve)  {m['cold_run_s']:7.2f} s  -> warm/cold "
+        print(f"  warm case, from its neighbour {m['warm_case_s']:7.2f} s  (IPOPT "
+              f"{m['warm_ipopt_s']:.2f} s, {m['warm_iterations']:.0f} iterations)")
+        print(f"  cold case, same built problem {m['cold_case_s']:7.2f} s  (IPOPT "
+              f"{m['cold_ipopt_s']:.2f} s, {m['cold_iterations']:.0f} iterations)")
+        print(f"  warm / cold, paired            {100 * m['paired_ratio']:6.0f} %  (IPOPT alone "
+              f"{100 * m['warm_ipopt_s'] / m['cold_ipopt_s']:.0f} %)")
+        print(f"  cold run() (build + solve)    {m['cold_run_s']:7.2f} s  -> warm / cold "
               f"{100 * m['warm_case_s'] / m['cold_run_s']:.0f} %")
-        w1 = statistics.median(wall(values, args.intervals, tmp, 1) for _ in range(args.repeat))
-        w2 = statistics.median(wall(values, args.intervals, tmp, 2) for _ in range(args.repeat))
-        print(f"  wall time, 1 worker         {w1:7.1f} s")
-        print(f"  wall time, 2 workers        {w2:7.1f} s  (LocalCluster start included)"
-              f"  speed-up {w1 / w2:.2f}")
+        print(f"  warm case inside the sweep    {m['sweep_warm_case_s']:7.2f} s  (worker time)")
+        r1 = [wall(values, args.intervals, tmp, 1) for _ in range(args.repeat)]
+        r2 = [wall(values, args.intervals, tmp, 2) for _ in range(args.repeat)]
+        (w1, c1), (w2, c2) = ([statistics.median(x) for x in zip(*r)] for r in (r1, r2))
+        print(f"  wall time, 1 worker           {w1:7.1f} s  (CPU of the solves {c1:.1f} s)")
+        print(f"  wall time, 2 workers          {w2:7.1f} s  (LocalCluster start included; "
+              f"CPU of the busiest worker {c2:.1f} s)")
+        print(f"  speed-up                      {w1 / w2:7.2f}  (wall)   {c1 / c2:.2f} (CPU of the "
+              "busiest worker: idle cores)")
         if args.big:
             b = big(tmp)
             print(f"  200-case 2-D sweep (cla x arb_front, 30 intervals, 2 workers): "

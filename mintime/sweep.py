@@ -73,9 +73,9 @@ class SweepResult:
     axes : list of Axis
         The swept values, in grid order.
     rows : dict
-        Grid values (a tuple, one per axis) -> the table's row (``status``, ``elapsed_time_s``
-        -- None when failed --, ``ipopt_status``, ``iterations``, ``attempts``, ``warm_from``,
-        ``key``, ...).
+        Grid values (a tuple, one per axis), in grid order -> the table's row (``status``,
+        ``elapsed_time_s`` -- None when failed --, ``ipopt_status``, ``iterations``,
+        ``attempts``, ``warm_from``, ``key``, ...).
     solved_now, failed_now, already : int
         Cases solved and failed by this call, and found in the table before it.
     """
@@ -268,7 +268,8 @@ def _summary(case: Case, spec: VehicleSpec, event: Event, out: dict) -> dict:
                 compliant=case.compliant, effective_values=car.values,
                 tyre_sha256=case.tyre_sha256, attempts=out["attempts"],
                 warm_from=out["warm_from"], structure=out["structure"], worker=out["worker"],
-                worker_peak_rss_mb=out["worker_peak_rss_mb"], case_total_time_s=out["total_time_s"])
+                worker_peak_rss_mb=out["worker_peak_rss_mb"], case_total_time_s=out["total_time_s"],
+                case_cpu_time_s=out["cpu_time_s"])
     return info
 
 
@@ -441,12 +442,11 @@ def _run_locked(out_dir: Path, base: dict, axes: list[Axis], cases: list[Case],
 def table(out_dir: Path, store: Store, axes: list[Axis], spec: VehicleSpec | None) -> SweepResult:
     """The grid of ``axes`` as recorded in ``store``."""
     by_key = {r["key"]: r for r in store.rows()}
-    names, grid = [a.name for a in axes], set(cartesian(axes))
-    rows = {}
+    names, found = [a.name for a in axes], {}
     for row in by_key.values():
-        over = row["overrides"]
-        if set(over) == set(names) and tuple(over[n] for n in names) in grid:
-            rows[tuple(over[n] for n in names)] = row
+        if set(row["overrides"]) == set(names):
+            found[tuple(row["overrides"][n] for n in names)] = row
+    rows = {v: found[v] for v in cartesian(axes) if v in found}       # in grid order
     units = {a.name: spec.params[a.name].unit for a in axes} if spec is not None else {}
     return SweepResult(out_dir, axes, rows, units)
 

@@ -2,10 +2,10 @@
 
 Each worker keeps the problems it has built, one per *structure* (:func:`structure_key`: the
 model's CasADi Functions, variable names, scales and bounds, the parameters' names, and what
-the transcription takes from the car outside the model, the width): a case whose changed values are all CasADi
-parameters (every float key of the vehicle file, and values derived from them such as link
-stiffnesses) reuses the built problem and its compiled derivative code, and is solved with
-``Solver.solve(parameters=...)`` -- the parameter vector taken from the case's own model, so
+the transcription takes from the car outside the model, the width): a case whose changed values
+are all CasADi parameters (every float key of the vehicle file, and values derived from them
+such as link stiffnesses) reuses the built problem and its compiled derivative code, and is
+solved with ``Solver.solve(parameters=...)`` -- the parameter vector taken from the case, so
 derived values are right.  A string key (``differential``) or a switch (``--compliant``) gives
 another structure and another build.  A car whose values outside the model's parameters equal
 those of a built problem's car (:func:`_signature`) is solved on it without building its model.
@@ -172,6 +172,12 @@ def _attempt(group: _Group, start: str, params: dict, warm: dict | None, event: 
     return sol
 
 
+def _cpu() -> float:
+    """CPU time of the calling thread [s] (user + system; the solve runs in it)."""
+    r = resource.getrusage(resource.RUSAGE_THREAD)
+    return r.ru_utime + r.ru_stime
+
+
 def solve_case(case: Case, warm: dict | None = None) -> dict:
     """Solve ``case``; return its outcome (picklable).
 
@@ -189,10 +195,11 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
         ``solution`` (a :class:`ocp.solution.Solution`, or None if every attempt failed),
         ``elapsed_time_s``, ``lap_times_s``, ``attempts`` (start, IPOPT status, iterations,
         solve time each), ``structure``, ``warm_from``, ``build_time_s``, ``total_time_s``,
-        ``worker`` (host:pid), ``worker_peak_rss_mb`` (the process' peak resident memory, Linux).
+        ``cpu_time_s`` (of the solving thread), ``worker`` (host:pid), ``worker_peak_rss_mb``
+        (the process' peak resident memory, Linux).
     """
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu()
     event = get_event(case.event)
     spec = case_spec(case)
     key, build = _known(spec, case), 0.0
@@ -221,5 +228,6 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
             "lap_times_s": laps, "attempts": attempts, "structure": key,
             "warm_from": warm.get("from") if usable and attempts[0]["success"] else None,
             "build_time_s": build, "total_time_s": time.perf_counter() - t0,
+            "cpu_time_s": _cpu() - cpu0,
             "worker": f"{socket.gethostname()}:{os.getpid()}",
             "worker_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
