@@ -315,18 +315,41 @@ class _Neighbours:
         return None if best is None or math.isinf(distance(case, best[0])) else best[1]
 
 
+def _chunks(todo: list[Case], slots: int) -> list[list[Case]]:
+    """The cases (in grid order) cut into ``slots`` contiguous runs, one per worker slot."""
+    size = math.ceil(len(todo) / slots)
+    return [todo[i:i + size] for i in range(0, len(todo), size)]
+
+
+def _next_case(chunks: list[list[Case]], slot: int) -> Case | None:
+    """The next case of the slot's own run (its previous case is the nearest solved one), or,
+    when that run is done, the last case of the longest other run (which that run reaches
+    last)."""
+    if chunks[slot]:
+        return chunks[slot].pop(0)
+    longest = max(chunks, key=len)
+    return longest.pop() if longest else None
+
+
 def _solve_missing(todo: list[Case], pool, store: Store, out_dir: Path, spec: VehicleSpec,
                    event: Event, progress: Progress) -> tuple[int, int]:
-    """Hand out the cases one per free slot, each from its nearest solved neighbour; record
-    each as it finishes.  Returns (solved, failed)."""
-    pending, inflight, near = list(todo), {}, _Neighbours()
+    """Hand out the cases one per free slot -- each slot walks its own run of neighbouring
+    cases, so each case starts from the one solved before it -- and record each as it
+    finishes.  Returns (solved, failed)."""
+    chunks, inflight, near = _chunks(todo, pool.slots), {}, _Neighbours()
+    free = list(range(len(chunks)))
     solved = failed = 0
-    while pending or inflight:
-        while pending and len(inflight) < pool.slots:
-            case = pending.pop(0)
-            inflight[pool.submit(case, near.nearest(case))] = case
+    while free or inflight:
+        while free:
+            slot = free.pop(0)
+            case = _next_case(chunks, slot)
+            if case is not None:
+                inflight[pool.submit(case, near.nearest(case))] = (case, slot)
+        if not inflight:
+            break
         token, out = pool.next_done()
-        case = inflight.pop(token)
+        case, slot = inflight.pop(token)
+        free.append(slot)
         row = _record(store, out_dir, case, spec, event, out)
         near.add(case, out)
         ok = row["status"] == "solved"
