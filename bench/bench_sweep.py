@@ -9,14 +9,15 @@
    warm <= 40 % of cold.
 2. The whole sweep's wall time with 1 worker (in this process) and with 2 (a LocalCluster,
    its start included), each in a fresh directory; the speed-up.
-3. ``--big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
+3. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
 
 Every figure is the median of ``--repeat`` runs.  The machine this runs on may be shared: the
 times are then inflated and the speed-up lower than on an idle machine; say so when quoting.
 
-    python bench/bench_sweep.py [--cases 20] [--intervals 60] [--repeat 1] [--big]
+    python bench/bench_sweep.py [--cases 20] [--intervals 60] [--repeat 1]
+                                [--parts paired,wall,big]
 """
 
 from __future__ import annotations
@@ -125,46 +126,62 @@ def big(tmp: Path) -> dict:
                        for w, r in by_worker.items()}}
 
 
+def report_paired(args, values: list[float], tmp: Path) -> None:
+    runs = [warm_vs_cold(values, args.intervals, tmp / f"r{k}", args.cold)
+            for k in range(args.repeat)]
+    m = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
+    print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals "
+          f"(median of {args.repeat} run(s); shared machine: times inflated)")
+    print(f"  warm case, from its neighbour {m['warm_case_s']:7.2f} s  (IPOPT "
+          f"{m['warm_ipopt_s']:.2f} s, {m['warm_iterations']:.0f} iterations)")
+    print(f"  cold case, same built problem {m['cold_case_s']:7.2f} s  (IPOPT "
+          f"{m['cold_ipopt_s']:.2f} s, {m['cold_iterations']:.0f} iterations)")
+    print(f"  warm / cold, paired            {100 * m['paired_ratio']:6.0f} %  (IPOPT alone "
+          f"{100 * m['warm_ipopt_s'] / m['cold_ipopt_s']:.0f} %)")
+    print(f"  cold run() (build + solve)    {m['cold_run_s']:7.2f} s  -> warm / cold "
+          f"{100 * m['warm_case_s'] / m['cold_run_s']:.0f} %")
+    print(f"  warm case inside the sweep    {m['sweep_warm_case_s']:7.2f} s  (worker time)")
+
+
+def report_wall(args, values: list[float], tmp: Path) -> None:
+    r1 = [wall(values, args.intervals, tmp, 1) for _ in range(args.repeat)]
+    r2 = [wall(values, args.intervals, tmp, 2) for _ in range(args.repeat)]
+    (w1, c1), (w2, c2) = ([statistics.median(x) for x in zip(*r)] for r in (r1, r2))
+    print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals, whole sweep "
+          f"(median of {args.repeat} run(s); shared machine)")
+    print(f"  wall time, 1 worker           {w1:7.1f} s  (CPU of the solves {c1:.1f} s)")
+    print(f"  wall time, 2 workers          {w2:7.1f} s  (LocalCluster start included; "
+          f"CPU of the busiest worker {c2:.1f} s)")
+    print(f"  speed-up                      {w1 / w2:7.2f}  (wall)   {c1 / c2:.2f} (CPU of the "
+          "busiest worker: idle cores)")
+
+
+def report_big(args, values: list[float], tmp: Path) -> None:
+    b = big(tmp)
+    print(f"200-case 2-D sweep (cla x arb_front, 30 intervals, 2 workers): "
+          f"{b['wall_s']:.0f} s, {b['solved']} solved, {b['failed']} failed")
+    for w, (first, last, n) in b["rss_mb"].items():
+        print(f"  worker {w}: {n} cases, peak RSS {first:.0f} MB after its first 10, "
+              f"{last:.0f} MB after its last 10")
+
+
+PARTS = {"paired": report_paired, "wall": report_wall, "big": report_big}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--intervals", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--cold", type=int, default=5, help="cases solved cold for the comparison")
-    ap.add_argument("--big", action="store_true", help="also the 200-case 2-D sweep")
+    ap.add_argument("--parts", default="paired,wall",
+                    help="comma-separated: paired, wall, big (the 200-case 2-D sweep)")
     args = ap.parse_args()
     values = [8000.0 + 12000.0 * i / (args.cases - 1) for i in range(args.cases)]
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     try:
-        runs = [warm_vs_cold(values, args.intervals, tmp / f"r{k}", args.cold)
-                for k in range(args.repeat)]
-        m = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-        print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals "
-              f"(median of {args.repeat} run(s); shared machine: times inflated)")
-        print(f"  warm case, from its neighbour {m['warm_case_s']:7.2f} s  (IPOPT "
-              f"{m['warm_ipopt_s']:.2f} s, {m['warm_iterations']:.0f} iterations)")
-        print(f"  cold case, same built problem {m['cold_case_s']:7.2f} s  (IPOPT "
-              f"{m['cold_ipopt_s']:.2f} s, {m['cold_iterations']:.0f} iterations)")
-        print(f"  warm / cold, paired            {100 * m['paired_ratio']:6.0f} %  (IPOPT alone "
-              f"{100 * m['warm_ipopt_s'] / m['cold_ipopt_s']:.0f} %)")
-        print(f"  cold run() (build + solve)    {m['cold_run_s']:7.2f} s  -> warm / cold "
-              f"{100 * m['warm_case_s'] / m['cold_run_s']:.0f} %")
-        print(f"  warm case inside the sweep    {m['sweep_warm_case_s']:7.2f} s  (worker time)")
-        r1 = [wall(values, args.intervals, tmp, 1) for _ in range(args.repeat)]
-        r2 = [wall(values, args.intervals, tmp, 2) for _ in range(args.repeat)]
-        (w1, c1), (w2, c2) = ([statistics.median(x) for x in zip(*r)] for r in (r1, r2))
-        print(f"  wall time, 1 worker           {w1:7.1f} s  (CPU of the solves {c1:.1f} s)")
-        print(f"  wall time, 2 workers          {w2:7.1f} s  (LocalCluster start included; "
-              f"CPU of the busiest worker {c2:.1f} s)")
-        print(f"  speed-up                      {w1 / w2:7.2f}  (wall)   {c1 / c2:.2f} (CPU of the "
-              "busiest worker: idle cores)")
-        if args.big:
-            b = big(tmp)
-            print(f"  200-case 2-D sweep (cla x arb_front, 30 intervals, 2 workers): "
-                  f"{b['wall_s']:.0f} s, {b['solved']} solved, {b['failed']} failed")
-            for w, (first, last, n) in b["rss_mb"].items():
-                print(f"    worker {w}: {n} cases, peak RSS {first:.0f} MB after its first 10, "
-                      f"{last:.0f} MB after its last 10")
+        for part in args.parts.split(","):
+            PARTS[part.strip()](args, values, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
