@@ -91,8 +91,8 @@ def run_tum(checkout: Path, python: str, track: str, spacing: float) -> dict:
         return float(m.group(1)) if m else float("nan")
     return {"tool": "TUM", "total_s": num(r"Runtime from import to final trajectory was ([0-9.]+)"),
             "nlp_s": num(r"NLP solving time: ([0-9.]+)"), "wall_s": wall,
-            "iterations": num(r"Number of Iterations\.*: (\d+)"),
-            "variables": num(r"Total number of variables\.*: (\d+)"),
+            "iterations": num(r"Number of Iterations\.*:\s*(\d+)"),
+            "variables": num(r"Total number of variables\.*:\s*(\d+)"),
             "lap_s": num(r"INFO: Laptime: ([0-9.]+)")}
 
 

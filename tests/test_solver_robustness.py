@@ -30,10 +30,12 @@ FSG = Path("/work/shared/data/tracks/fssim/FSG.yaml")
 # FSG lap of the default car at 260 intervals (bench/bench_mesh.py, 2026-12-16: 80-260 intervals
 # all within 0.085 % of it; solved here it would cost ~10 s of the CI budget).
 FSG_FINE_S = 17.1976
+# The hairpin track's lap at 180, 220 and 260 intervals alike (bench/bench_mesh.py hairpin,
+# 2026-12-16; 80-260 intervals within 0.059 %).
+HAIRPIN_FINE_S = 12.4982
 
 # Mesh convergence: the time changes by < 0.1 % between meshes from 80 to 260 intervals (the
-# criterion of issue 10; collocation of degree 3 converges fast, so the meshes here agree to
-# ~0.06 % at worst: hairpin 80 -> 160 intervals 12.5055 -> 12.4985 s).
+# criterion of issue 10; measured: FSG within 0.085 %, the hairpin track within 0.059 %).
 MESH_RTOL = 1e-3
 
 
@@ -82,17 +84,16 @@ def test_hairpin_track_geometry():
 
 
 def test_hairpin_default_mesh_is_converged(spec):
-    """A R 4.5 m hairpin on a closed lap: the default mesh (2 m spacing, 93 intervals) and its
-    double both converge without the fallback, to times within MESH_RTOL (the criterion the
-    default spacing was chosen by); the hairpin is driven faster than walking pace (no spurious
-    low-speed optimum: 5 m/s, against about 8 m/s for 1.4 g on a 4.5 m radius)."""
+    """A R 4.5 m hairpin on a closed lap: the default mesh (2 m spacing, 93 intervals) converges
+    without the fallback, to the time of the sweep's fine meshes within MESH_RTOL (the criterion
+    the default spacing was chosen by); the hairpin is driven faster than walking pace (no
+    spurious low-speed optimum: 5 m/s, against about 8 m/s for 1.4 g on a 4.5 m radius)."""
     ev = hairpin_event()
     n = runner.default_intervals(ev)
     assert 80 <= n <= 100                      # inside the 80-260 sweep, 2 m spacing
     a = run(ev, spec, fallback=False)
-    b = run(ev, spec, 2 * n, fallback=False)
-    assert a.elapsed_time == pytest.approx(b.elapsed_time, rel=MESH_RTOL)
-    assert min(b.solution["v_x"]) > 5.0
+    assert a.elapsed_time == pytest.approx(HAIRPIN_FINE_S, rel=MESH_RTOL)
+    assert min(a.solution["v_x"]) > 5.0
 
 
 # ------------------------------------------------------------------------ the fallback
