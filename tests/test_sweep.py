@@ -60,14 +60,17 @@ def killed(tmp_path_factory):
     code = ("from mintime.sweep import sweep; "
             f"sweep('acceleration', None, {{'mass': {MASSES}}}, {str(out)!r}, workers=1, "
             f"intervals={N})")
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    t0 = time.monotonic()
-    while not _rows(out) and proc.poll() is None and time.monotonic() - t0 < 120:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    log = out.parent / "subprocess.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                                stderr=err)
+        t0 = time.monotonic()       # the first case may compile the derivatives (~30 s on CI)
+        while not _rows(out) and proc.poll() is None and time.monotonic() - t0 < 300:
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
     before = _rows(out)
+    assert before, f"the sweep subprocess recorded nothing: {log.read_text()[-2000:]}"
     result = sw.sweep("acceleration", None, {"mass": MASSES}, out, workers=1, intervals=N)
     return before, result
 
