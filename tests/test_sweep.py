@@ -302,3 +302,17 @@ def test_parameter_vector_and_signature_from_the_car(spec):
     assert sweep_worker._signature(base.with_values(differential="locked"), names, case) != sig
     assert sweep_worker._signature(base.with_values(link_compliance_scale=2.0), names,
                                    case) != sig
+
+
+def test_local_cluster_gives_the_serial_times(killed, tmp_path):
+    """Two cases on a LocalCluster of 2 worker processes (cold, each from its own guess) give
+    the times of the serial sweep (warm, in this process) within 1e-5 relative (both converged
+    to tol 1e-8 on the same mesh), solved in other processes than this one."""
+    _, serial = killed
+    res = sw.sweep("acceleration", None, {"mass": MASSES[1:3]}, tmp_path / "dask", workers=2,
+                   intervals=N)
+    assert len(res.rows) == 2
+    assert all(not r["worker"].endswith(f":{os.getpid()}") for r in res.rows.values())
+    for values, row in res.rows.items():
+        assert row["elapsed_time_s"] == pytest.approx(serial.rows[values]["elapsed_time_s"],
+                                                      rel=1e-5)
