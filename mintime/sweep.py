@@ -30,7 +30,6 @@ import json
 import logging
 import math
 import os
-import sys
 import time
 import tomllib
 from collections import OrderedDict
