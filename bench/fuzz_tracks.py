@@ -110,7 +110,7 @@ def run_cli(argv: list[str], out: Path | None) -> tuple[str, str]:
         return "traceback", f"exit {code}: {last[0][:200]}"
     if code == 0:
         return _check_result(out) if out is not None else ("result", "")
-    if code == 3 and not text.startswith("mintime: error:"):
+    if code == 3 and not any(ln.startswith("mintime: error:") for ln in text.splitlines()):
         return "bad result", f"exit 3 without 'mintime: error:': {text[:200]!r}"
     if code == 2 and "error:" not in text:
         return "bad result", f"exit 2 without a message: {text[:200]!r}"
@@ -178,6 +178,9 @@ def run_all(jobs: list[Callable[[], tuple[str, str]]], workers: int,
             proc.join()
             conn.close()
             del running[k]
+            done = sum(r is not None for r in results)
+            if done % 100 == 0:
+                print(f"  {done}/{len(jobs)} done", file=sys.stderr, flush=True)
     return results
 
 
