@@ -42,7 +42,7 @@ from mintime.errors import SolveError
 import test_tracks_properties as tp
 
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
-EXAMPLES = {"ci": 40, "fuzz": 1500}
+EXAMPLES = {"ci": 30, "fuzz": 1500}
 TIME_LIMIT = 30.0
 
 

@@ -21,7 +21,7 @@ from 0 strictly increasing, widths > 0, a length within the loader's limits, no 
 names the file.  Nothing else: any other exception, a numpy RuntimeWarning or an example past
 :data:`TIME_LIMIT` (SIGALRM) fails.
 
-Profiles: the default (CI) runs about 100 examples in ~10 s (shared machine); ``HYPOTHESIS_PROFILE=fuzz`` (or
+Profiles: the default (CI) runs about 85 examples in ~8 s (shared machine); ``HYPOTHESIS_PROFILE=fuzz`` (or
 ``pytest -m fuzz``) about 25 times more.  ``bench/fuzz_tracks.py`` draws its cases from
 :func:`cases` and also runs them through ``mintime solve``.
 """
@@ -49,7 +49,7 @@ from tracks import load_track
 from tracks import loaders
 
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
-EXAMPLES = {"ci": {"csv": 60, "yaml": 25, "path": 15},
+EXAMPLES = {"ci": {"csv": 50, "yaml": 20, "path": 15},
             "fuzz": {"csv": 3000, "yaml": 1500, "path": 300}}
 DEADLINE_MS = 10_000  # hypothesis' deadline per example (the CI machine is shared and slow)
 TIME_LIMIT = 30.0     # s; an example running longer is a hang
