@@ -21,9 +21,10 @@ from 0 strictly increasing, widths > 0, a length within the loader's limits, no 
 names the file.  Nothing else: any other exception, a numpy RuntimeWarning or an example past
 :data:`TIME_LIMIT` (SIGALRM) fails.
 
-Profiles: the default (CI) runs about 85 examples in ~8 s (shared machine); ``HYPOTHESIS_PROFILE=fuzz`` (or
-``pytest -m fuzz``) about 25 times more.  ``bench/fuzz_tracks.py`` draws its cases from
-:func:`cases` and also runs them through ``mintime solve``.
+Profiles: the default (CI) runs about 85 examples in ~8 s (shared machine);
+``HYPOTHESIS_PROFILE=fuzz`` (or ``pytest -m fuzz``) about 35 times more.
+``bench/fuzz_tracks.py`` draws its cases from :func:`cases` and also runs them through
+``mintime solve``.
 """
 
 from __future__ import annotations
