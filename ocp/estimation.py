@@ -552,6 +552,7 @@ class FitResult:
     n_free: float
     stats: dict
     warm: dict = field(default_factory=dict, repr=False)
+    bounds: tuple | None = field(default=None, repr=False)   # (lbx, ubx) scaled, of the solve
 
     @property
     def dof(self) -> float:
@@ -597,13 +598,30 @@ class EstimationSolver:
         self._grad = lambda v: der["grad_f"](v, ca.DM())[1]
         self.build_time_s = time.perf_counter() - t0
 
-    def solve(self, warm: dict | None = None) -> FitResult:
-        """Solve from the segments' guesses (or ``warm``: an earlier :attr:`FitResult.warm`)."""
+    def solve(self, warm: dict | None = None,
+              free: dict[str, tuple[float, float]] | None = None) -> FitResult:
+        """Solve from the segments' guesses (or ``warm``: an earlier :attr:`FitResult.warm`).
+
+        ``free``: physical bounds of shared free parameters for this solve, overriding the
+        problem's (a held parameter -- equal bounds -- freed, or a free one held), with no
+        rebuild: the bounds are numeric inputs of the NLP.
+        """
         tr = self.tr
-        args = {"lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg, "ubg": tr.ubg}
-        _, stats, w = run_ipopt(self.nlp, args, warm, tr.initial_guess, self._progress)
+        lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
+        for name, (lb, ub) in (free or {}).items():
+            if name not in tr.free_names[:tr.ng]:
+                raise ValueError(f"{name} is not a shared free parameter of this fit")
+            j = tr.free_names.index(name)
+            lbx[j], ubx[j] = lb / tr.theta_scale[j], ub / tr.theta_scale[j]
+        args = {"lbx": lbx, "ubx": ubx, "lbg": tr.lbg, "ubg": tr.ubg}
+        if warm:
+            warm = dict(warm, x=np.clip(warm["x"], lbx, ubx))
+
+        def guess():
+            return np.clip(tr.initial_guess(), lbx, ubx)
+        _, stats, w = run_ipopt(self.nlp, args, warm, guess, self._progress)
         stats["build_time_s"] = self.build_time_s
-        return self._result(w, stats)
+        return self._result(w, stats, (lbx, ubx))
 
     # -- results ------------------------------------------------------------------------------
     def _theta(self, v: np.ndarray, s: int) -> np.ndarray:
@@ -668,7 +686,7 @@ class EstimationSolver:
         return np.concatenate([np.arange(tr.ng)] + [ix["blocks"]["TH"].ravel()
                                                     for ix in tr.seg_index]).astype(int)
 
-    def _kkt(self, w: dict) -> tuple["_KKT", ca.DM, ca.DM]:
+    def _kkt(self, w: dict, bounds: tuple) -> tuple["_KKT", ca.DM, ca.DM]:
         """The Gauss-Newton KKT system at the optimum, as IPOPT's primal-dual system sees it:
         equality constraints as rows; bounds and inequality constraints through their barrier
         terms ``lambda / distance`` (large where active, negligible where not), which pins
@@ -686,24 +704,26 @@ class EstimationSolver:
         sig_g = np.minimum(np.abs(w["lam_g"][~eq]) / np.maximum(dist, 1e-12), cap)
         A_i = A[np.flatnonzero(~eq).tolist(), :]
         H += ca.mtimes([A_i.T, ca.diag(sig_g), A_i])
-        dist_x = np.minimum(v - tr.lbx, tr.ubx - v)
+        lbx, ubx = bounds
+        dist_x = np.minimum(v - lbx, ubx - v)
         sig_x = np.minimum(np.abs(w["lam_x"]) / np.maximum(dist_x, 1e-12), cap)
-        held = tr.lbx == tr.ubx
+        held = lbx == ubx
         H_all = H
         H = H + ca.diag(np.where(held, 0.0, sig_x))
         A_e = A[np.flatnonzero(eq).tolist(), :]
         return _KKT(H, A_e, held, self._theta_indices()), H_all, A_e
 
-    def _covariance(self, w: dict, probes: int = 8) -> tuple[np.ndarray, float]:
+    def _covariance(self, w: dict, bounds: tuple, probes: int = 8) -> tuple[np.ndarray, float]:
         """Covariance of the scaled free parameters, and the effective number of fitted
         parameters: the trace of the hat matrix ``J P J^T`` (``P`` the primal block of the
         inverse KKT matrix), estimated with ``probes`` Rademacher vectors (Hutchinson; for a
         projection of rank p its standard error is sqrt(2 p / probes))."""
         tr = self.tr
-        kkt, _, _ = self._kkt(w)
+        kkt, _, _ = self._kkt(w, bounds)
         J, _ = self._residual_jacobian(w["x"])
         theta = self._theta_indices()
-        free_theta = theta[~(tr.lbx[theta] == tr.ubx[theta])]
+        lbx, ubx = bounds
+        free_theta = theta[~(lbx[theta] == ubx[theta])]
         rng = np.random.default_rng(12345)
         Z = rng.choice([-1.0, 1.0], size=(J.shape[0], probes))
         rhs = np.zeros((tr.n_var, len(free_theta) + probes))
@@ -737,11 +757,12 @@ class EstimationSolver:
         cannot be told apart by these data).
         """
         tr, w = self.tr, result.warm
+        bounds = result.bounds or (tr.lbx, tr.ubx)
         cols = [self.tr.free_names.index(n) for n in names]
         for n, j in zip(names, cols):
-            if tr.lbx[j] != tr.ubx[j]:
+            if bounds[0][j] != bounds[1][j]:
                 raise ValueError(f"{n} is free in this fit; the score test is for held ones")
-        kkt, H, A_e = self._kkt(w)
+        kkt, H, A_e = self._kkt(w, bounds)
         J, _ = self._residual_jacobian(w["x"])
         g = np.array(self._grad(w["x"])).ravel()
         A = ca.DM(self.jac_g(w["x"], ca.DM())[1])
@@ -763,12 +784,12 @@ class EstimationSolver:
                       "stderr": sc / np.sqrt(S_k), "signature": sig[:, k] / sc}
         return out
 
-    def _result(self, w: dict, stats: dict) -> FitResult:
+    def _result(self, w: dict, stats: dict, bounds: tuple) -> FitResult:
         tr = self.tr
         segs = [self._segment_fit(w["x"], s) for s in range(len(tr.problem.segments))]
         chi2 = float(sum(np.nansum(r**2) for sf in segs for r in sf.residual.values()))
         n_res = int(sum(np.sum(np.isfinite(r)) for sf in segs for r in sf.residual.values()))
-        cov, n_free = self._covariance(w) if stats["success"] else \
+        cov, n_free = self._covariance(w, bounds) if stats["success"] else \
             (np.full((tr.ng + tr.nl * len(segs),) * 2, np.nan), float("nan"))
         names = list(tr.free_names) + [f"{seg.name}:{n}" for seg in tr.problem.segments
                                        for n in tr.local_names]
@@ -780,7 +801,7 @@ class EstimationSolver:
             for j, n in enumerate(tr.local_names):
                 est[f"{seg.name}:{n}"] = float(w["x"][ix["blocks"]["TH"][j, 0]]) * \
                     tr.theta_scale[tr.ng + j]
-        return FitResult(est, names, cov, segs, chi2, n_res, n_free, stats, w)
+        return FitResult(est, names, cov, segs, chi2, n_res, n_free, stats, w, bounds)
 
 
 def fit(problem: FitProblem, ipopt: dict | None = None, progress=None) -> FitResult:
@@ -849,3 +870,17 @@ def merged_score_test(parts: list[tuple[EstimationSolver, FitResult]],
                   "step": -s / info, "stderr": 1.0 / np.sqrt(info),
                   "signature": np.concatenate([t[n]["signature"] for t in tests])}
     return out
+
+
+def merged_warm(parts: list[tuple[EstimationSolver, FitResult]]) -> dict:
+    """The primal and dual values of independent segment fits (:func:`solve_segments`) as a
+    warm start of the joint problem of all segments: its decision vector is the shared
+    parameters, then each segment's block, and its constraints are each segment's in turn
+    (:class:`EstimationTranscription`).  A shared parameter's bound multiplier is the sum of the
+    segments' (the joint objective is the sum of theirs)."""
+    ng = parts[0][0].tr.ng
+    x = [parts[0][1].warm["x"][:ng]] + [r.warm["x"][ng:] for _, r in parts]
+    lam_p = sum(r.warm["lam_x"][:ng] for _, r in parts)
+    lam_x = [lam_p] + [r.warm["lam_x"][ng:] for _, r in parts]
+    return {"x": np.concatenate(x), "lam_x": np.concatenate(lam_x),
+            "lam_g": np.concatenate([r.warm["lam_g"] for _, r in parts])}

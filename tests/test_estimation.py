@@ -220,3 +220,74 @@ def test_independent_segments_solved_apart_equal_the_joint_fit():
     b = merged_score_test(parts, ["k"])["k"]
     assert b["statistic"] == pytest.approx(a["statistic"], rel=1e-4)
     assert b["step"] == pytest.approx(a["step"], rel=1e-4)
+
+
+def test_freeing_a_held_parameter_by_bounds_equals_a_fit_built_with_it_free():
+    """``solve(free=...)`` frees a held parameter through the NLP's bounds, with no rebuild:
+    from the held fit's optimum it lands on the optimum of a problem built with k free (same
+    k, chi^2 and standard error to 1e-6 relative: one optimum), and the freed fit's result
+    knows its bounds (the score test then refuses k as free)."""
+    t = np.linspace(0.0, 4.0, 81)
+    seg = _segment("a", t, 0.1, np.random.default_rng(11))
+    held = FitProblem(_model(), [seg], ("y_x", "s"), free={"k": (1.7, 1.7)},
+                      local={"c": (-1.0, 1.0)}, regularisation={"u": 1e-8})
+    solver = EstimationSolver(EstimationTranscription(held))
+    base = solver.solve()
+    freed = solver.solve(base.warm, free={"k": (0.1, 10.0)})
+    built = fit(_problem([seg]))
+    assert freed.estimates["k"] == pytest.approx(built.estimates["k"], rel=1e-6)
+    assert freed.chi2 == pytest.approx(built.chi2, rel=1e-6)
+    assert freed.stderr("k") == pytest.approx(built.stderr("k"), rel=1e-4)
+    with pytest.raises(ValueError, match="free in this fit"):
+        solver.score_test(freed, ["k"])
+    with pytest.raises(ValueError, match="not a shared free parameter"):
+        solver.solve(base.warm, free={"q": (0.0, 1.0)})
+
+
+def test_merged_warm_start_is_the_joint_optimum():
+    """Two segments solved apart, their primal-dual points merged (``merged_warm``): the joint
+    solver started there stays at it: chi^2 the sum of the parts to 1e-8 relative and the
+    offsets unmoved to 1e-6 relative (the input rates, regularised by 1e-8 only, may drift along
+    directions that change nothing), so a refit over all logs starts from the base fit."""
+    from ocp.estimation import merged_warm, solve_segments
+    rng = np.random.default_rng(21)
+    segs = [_segment("a", np.linspace(0, 3, 61), 0.2, rng),
+            _segment("b", np.linspace(5, 8, 61), -0.1, rng, x0=-0.2)]
+    pb = FitProblem(_model(), segs, ("y_x", "s"), free={"k": (1.8, 1.8)},
+                    local={"c": (-1.0, 1.0)}, regularisation={"u": 1e-8})
+    merged, parts = solve_segments(pb)
+    warm = merged_warm(parts)
+    joint = EstimationSolver(EstimationTranscription(pb)).solve(warm)
+    assert joint.chi2 == pytest.approx(merged.chi2, rel=1e-8)
+    for n in ("a:c", "b:c"):
+        assert joint.estimates[n] == pytest.approx(merged.estimates[n], rel=1e-6)
+
+
+def test_an_input_on_its_bound_is_unbiased_only_with_the_bound_widened():
+    """The input s held at its upper bound 1 (the truth: a full-throttle stretch), measured with
+    noise of both signs.  With the bound kept, the fitted s can follow only the noise below it:
+    the mean fitted s sits ~0.4 sigma low (half-normal mean sqrt(2/pi)/2 ~ 0.40 sigma for a
+    node on its own; the dynamics pool neighbours, so more than 0.15 sigma is asserted), and k
+    is biased (here: more than 3 of its standard errors).  With the bound widened by 6 sigma
+    (``mintime.correlate.widened_bounds``' rule) the mean is within 0.1 sigma of 1 and k within
+    3 standard errors of the truth."""
+    t = np.linspace(0.0, 4.0, 161)
+    rng = np.random.default_rng(3)
+    x = 1.0 / K_TRUE + (0.3 - 1.0 / K_TRUE) * np.exp(-K_TRUE * t)   # s = 1 throughout
+    sig = {"y_x": 0.002, "s": 0.05}
+    data = {"y_x": x[1:] + rng.normal(0.0, sig["y_x"], t.size - 1),
+            "s": 1.0 + rng.normal(0.0, sig["s"], t.size - 1)}
+
+    def fitted(bounds):
+        seg = Segment("a", t, data, sig, guess=lambda tt: {"x": np.interp(tt, t, x),
+                                                            "s": np.ones_like(tt)})
+        pb = FitProblem(_model(), [seg], ("y_x", "s"), free={"k": (0.1, 10.0)},
+                        regularisation={"u": 1e-8}, bounds=bounds)
+        res = fit(pb)
+        return res, float(np.mean(res.segments[0].model["s"]))
+    kept, s_kept = fitted({"s": (-5.0, 1.0)})
+    wide, s_wide = fitted({"s": (-5.0, 1.0 + 6 * sig["s"])})
+    assert 1.0 - s_kept > 0.15 * sig["s"]
+    assert abs(kept.estimates["k"] - K_TRUE) > 3 * kept.stderr("k")
+    assert abs(s_wide - 1.0) < 0.1 * sig["s"]
+    assert abs(wide.estimates["k"] - K_TRUE) < 3 * wide.stderr("k")
