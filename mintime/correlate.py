@@ -34,7 +34,7 @@ import numpy as np
 
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
-    Segment, independent, merged_score_test, solve_segments
+    Segment, independent, merged_score_test, merged_warm, solve_segments
 from ocp.model import Model, ModelBuilder
 from ocp.simulate import add_planar_pose
 from vehicle.context import G
@@ -83,6 +83,8 @@ NOT_MODELLED = {"roll_rate": "the model's roll is quasi-static (no roll dynamics
 # chi^2 of a log (hundreds), it only removes the input wiggles no measurement sees.
 RATE_WEIGHT = 1e-4
 CONSISTENT_SPEED = 5.0   # m/s: the guess is made consistent with the model above this speed
+BOUND_WIDENING = 6.0     # noise sigmas by which a measured input's bounds are widened
+REFIT_TOP = 3            # candidates refitted after the ranking
 
 
 @dataclass
@@ -100,6 +102,9 @@ class Options:
     hessian: str = "exact"
     candidates: bool = False
     alpha: float = 0.01
+    refit: int = REFIT_TOP
+    add: str | None = None
+    separate: bool = True
 
     def check(self) -> None:
         """InputError for an option out of range."""
@@ -382,8 +387,34 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
     free = {**held, **{p: _free_bounds(model, p) for p in options.free}}
     problem = FitProblem(model, segs, measured, free=free, local=local,
                          regularisation={v.name: RATE_WEIGHT for v in model.controls},
-                         hessian=options.hessian, degree=options.degree)
+                         bounds=widened_bounds(model, sigmas), hessian=options.hessian,
+                         degree=options.degree)
     return problem, info, pieces
+
+
+def widened_bounds(model: Model, sigmas: list[dict[str, float]],
+                   k: float = BOUND_WIDENING) -> dict[str, tuple[float, float]]:
+    """Bounds of the measured states (the driver's inputs) widened by ``k`` times their noise.
+
+    A driver input that sits on its bound (full throttle, brake released) is logged as the
+    bound plus noise of both signs.  With the bound kept, the fitted input can follow only the
+    noise on the allowed side: the least-squares input is biased inwards by about 0.4 sigma (the
+    mean of a half-normal), a systematic loss of drive or a phantom brake force that the fit
+    then blames on the car (on the default car's own logs: drag 2 % low, 4 standard errors).
+    With the bound widened the input follows the noise on both sides, unbiased; the model's
+    equations are smooth there (torque linear in the throttle, brake torque linear in the pedal
+    force), so beyond the bound they are the physical law's continuation, by less than the noise.
+    """
+    out = {}
+    for o in OBSERVATIONS:
+        if o.quantity not in model.names("states"):
+            continue
+        sig = max((s[o.channel] for s in sigmas if o.channel in s), default=None)
+        if sig is None:
+            continue
+        v = model.states[model.index("states", o.quantity)]
+        out[o.quantity] = (v.lb - k * sig, v.ub + k * sig)
+    return out
 
 
 def _free_bounds(model: Model, name: str) -> tuple[float, float]:
@@ -410,6 +441,8 @@ class Correlation:
     findings: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     candidates: list = field(default_factory=list)
+    verdict: dict = field(default_factory=dict)
+    added: dict = field(default_factory=dict)
 
 
 def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, progress=None,
@@ -419,6 +452,13 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     import time
 
     options = options or Options()
+    if options.add:
+        from vehicle.candidates import find
+        if find(options.add).own_build:
+            raise InputError(f"--add {options.add}: this effect adds states to the model and is "
+                             "fitted in a build of its own, which --add does not do yet; set it "
+                             "in the vehicle file and correlate again")
+        options.candidates = True
     t0 = time.perf_counter()
     problem, mesh, pieces = fit_problem(spec, logs, options)
     if independent(problem):          # nothing shared is free: one log at a time, same answer
@@ -441,7 +481,17 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     if options.candidates:
         t1 = time.perf_counter()
         corr.candidates = rank_candidates(parts, problem, options.alpha)
-        corr.timings["rank_s"] = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        corr.timings["rank_s"] = t2 - t1
+        refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        corr.verdict = verdict(corr.candidates, res, options.alpha)
+        if corr.verdict.get("look_alikes") and options.separate:
+            corr.verdict["separating"] = separate_look_alikes(spec, corr.candidates,
+                                                              corr.verdict, options)
+        if options.add:
+            corr.added = add_effect(spec, parts, problem, res, corr.candidates, options.add,
+                                    ipopt)
+        corr.timings["refit_s"] = time.perf_counter() - t2
     corr.timings.update(build_s=t_build, solve_s=res.stats["solve_time_s"],
                         total_s=time.perf_counter() - t0)
     return corr
@@ -485,6 +535,184 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     for i, r in enumerate(rows):
         r["rank"] = i + 1
     return rows
+
+
+def channel_metrics(fit: FitResult) -> dict[str, dict]:
+    """Per-channel figures of a fit over all its segments (as ``Correlation.channels``)."""
+    parts: dict[str, list] = {}
+    for sf in fit.segments:
+        for name, r in sf.residual.items():
+            parts.setdefault(name.removeprefix("meas_"), []).append(
+                (sf.model[name], sf.data[name], r, sf.sigma[name]))
+    out = {}
+    for ch, ps in parts.items():
+        m, d, r = (np.concatenate([p[i] for p in ps]) for i in range(3))
+        out[ch] = _metrics(m, d, r, float(np.mean([p[3] for p in ps])))
+    return out
+
+
+def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
+                 progress=None) -> tuple[EstimationSolver, dict]:
+    """A solver of all segments together (a freed vehicle value is shared by every log) and
+    the base fit's primal-dual point as its warm start: the one solver of a joint fit, or a new
+    one over the independently solved segments (:func:`ocp.estimation.merged_warm`)."""
+    if len(parts) == 1:
+        return parts[0][0], parts[0][1].warm
+    solver = EstimationSolver(EstimationTranscription(problem), ipopt, progress)
+    return solver, merged_warm(parts)
+
+
+def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
+          critical: float) -> dict:
+    """Fit ``candidate``'s magnitude (free over its realistic range ``lo..hi``), everything
+    else as in the base fit, started from the base fit's optimum.
+
+    Returns the magnitude, its standard error and 95 % interval (Gauss-Newton covariance,
+    ``1.96 sigma``), the chi^2 drop (the likelihood-ratio statistic: chi^2 with one degree of
+    freedom when the candidate is absent and the model otherwise right), the per-channel NRMSE
+    before and after, whether the magnitude ended on a limit of its realistic range (then it
+    is no credible explanation: the data want more than a real car has), and the verdict
+    ``significant``: drop above ``critical`` and not on a limit.
+    """
+    p = candidate.parameter
+    res = solver.solve(warm, free={p: (candidate.lo, candidate.hi)})
+    if not res.stats["success"]:
+        return {"converged": False, "status": res.stats["status"],
+                "iterations": res.stats["iterations"]}
+    value, se = res.estimates[p], res.stderr(p)
+    span = candidate.hi - candidate.lo
+    on_limit = min(value - candidate.lo, candidate.hi - value) < 1e-3 * span
+    before, after = channel_metrics(base), channel_metrics(res)
+    drop = base.chi2 - res.chi2
+    return {"converged": True, "magnitude": value, "stderr": se,
+            "ci95": [value - 1.96 * se, value + 1.96 * se], "chi2_drop": drop,
+            "chi2_per_dof_after": res.chi2 / max(res.dof, 1.0), "on_limit": bool(on_limit),
+            "significant": bool(drop > critical and not on_limit),
+            "nrmse_before": {c: m["nrmse"] for c, m in before.items()},
+            "nrmse_after": {c: after[c]["nrmse"] for c in before if c in after},
+            "rms_over_sigma_after": {c: after[c]["rms_over_sigma"] for c in before
+                                     if c in after},
+            "iterations": res.stats["iterations"], "solve_s": res.stats["solve_time_s"],
+            "_fit": res}
+
+
+def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: list[dict],
+                     top: int = REFIT_TOP, ipopt: dict | None = None) -> None:
+    """Refit the ``top`` candidates of the ranking ``rows`` one at a time and add the results
+    to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others."""
+    from vehicle.candidates import in_model
+
+    if not rows:
+        return
+    cands = {c.parameter: c for c in in_model(problem.model)}
+    solver, warm = joint_solver(parts, problem, ipopt)
+    for r in rows[:top]:
+        r["refit"] = refit(solver, warm, base, cands[r["parameter"]], r["critical"])
+
+
+def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitResult,
+               rows: list[dict], name: str, ipopt: dict | None = None) -> dict:
+    """``--add EFFECT``: the candidate ``name`` fitted (its refit from the ranking, or a refit
+    now if it was not among the top ones), and the vehicle-file changes that put it at the
+    fitted magnitude (:func:`vehicle.candidates.changes`)."""
+    from vehicle.candidates import changes
+
+    row = next((r for r in rows if r["name"] == name), None)
+    if row is None:
+        raise InputError(f"--add {name}: this effect is not a candidate of this car's model; "
+                         f"candidates: {', '.join(r['name'] for r in rows)}")
+    if "refit" not in row:
+        cands = {c.parameter: c for c in _candidates(problem)}
+        solver, warm = joint_solver(parts, problem, ipopt)
+        row["refit"] = refit(solver, warm, base, cands[row["parameter"]], row["critical"])
+    f = row["refit"]
+    if not f["converged"]:
+        raise SolveError(f"IPOPT did not converge fitting {name} ({f['status']} after "
+                         f"{f['iterations']} iterations); no fitted file was written. Hint: "
+                         "fit it on more logs or a manoeuvre that excites it")
+    return {"name": name, "parameter": row["parameter"], **f,
+            "changes": changes(spec, name, f["magnitude"])}
+
+
+def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,
+                         options: Options) -> dict:
+    """The manoeuvre that would tell the verdict's effect from its first look-alike
+    (:func:`mintime.separate.separating_manoeuvres`, both cars at their fitted magnitudes); the
+    verdict's text says which."""
+    from mintime.separate import separating_manoeuvres
+    from vehicle.candidates import changes
+
+    by = {r["name"]: r for r in rows}
+    a, b = by[v["effect"]], by[v["look_alikes"][0]]
+    runs = separating_manoeuvres(spec, changes(spec, a["name"], a["refit"]["magnitude"]),
+                                 changes(spec, b["name"], b["refit"]["magnitude"]),
+                                 mesh_rate=options.mesh_rate)
+    best = runs[0]
+    tells = best["separation"] > v["critical"]
+    v["text"] += (f"; to tell {a['name']} from {b['name']}, drive {best['description']} "
+                  f"(the two fitted cars differ there by chi^2 {best['separation']:.0f})"
+                  if tells else f"; none of the standard manoeuvres tells {a['name']} from "
+                  f"{b['name']} (largest separation chi^2 {best['separation']:.1f})")
+    return {"effects": [a["name"], b["name"]], "best": best if tells else None,
+            "manoeuvres": runs}
+
+
+def _candidates(problem: FitProblem) -> list:
+    from vehicle.candidates import in_model
+    return in_model(problem.model)
+
+
+def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
+    """What the refitted candidates say, in words and as figures.
+
+    The rule: a candidate explains a significant part of the residual when its refit's chi^2
+    drop exceeds the Bonferroni critical value over all candidates ranked (each drop is chi^2
+    with one degree of freedom when that candidate is absent, so the chance that any passes by
+    noise alone -- the false-alarm rate -- is at most ``alpha``) and its magnitude is inside its
+    realistic range.  The remainder after the best candidate is reported as unexplained when
+    its chi^2 per degree of freedom is still above 1 by more than three of its standard errors
+    (sqrt(2 / dof)): part of the misfit is then something no candidate covers.  Two
+    significant candidates are look-alikes on these logs when their refits' chi^2 differ by
+    less than the critical value (the first-order ``look_alikes`` of the ranking, parallel
+    signatures, only say where to look).
+    """
+    done = [r for r in rows if r.get("refit", {}).get("converged")]
+    crit = rows[0]["critical"] if rows else float("nan")
+    best = max(done, key=lambda r: r["refit"]["chi2_drop"], default=None)
+    sig = [r for r in done if r["refit"]["significant"]]
+    out = {"rule": f"chi^2 drop > {crit:.2f} (alpha {alpha:g}, Bonferroni over {len(rows)} "
+                   "candidates) with the magnitude inside its realistic range",
+           "false_alarm_rate": alpha, "critical": crit, "effect": None,
+           "chi2_per_dof_before": base.chi2_per_dof}
+    if not sig:
+        drop = best["refit"]["chi2_drop"] if best else 0.0
+        out["text"] = (f"no effect explains a significant part of the residual (largest chi^2 "
+                       f"drop {drop:.1f} <= {crit:.1f}" +
+                       (f", {best['name']}" if best else "") + ")")
+        remainder = base.chi2_per_dof
+    else:
+        top = max(sig, key=lambda r: r["refit"]["chi2_drop"])
+        f = top["refit"]
+        out["effect"] = top["name"]
+        out["text"] = (f"{top['name']} explains a significant part of the residual: "
+                       f"{top['parameter']} = {f['magnitude']:.4g} (95 % {f['ci95'][0]:.4g} .. "
+                       f"{f['ci95'][1]:.4g}), chi^2 drop {f['chi2_drop']:.1f} > {crit:.1f}")
+        # Told apart by these logs only if the best fit's chi^2 is below the other's by more
+        # than the critical value (a likelihood-ratio test between the two refits).
+        alike = [r["name"] for r in sig if r is not top and
+                 r["refit"]["chi2_drop"] > f["chi2_drop"] - crit]
+        out["look_alikes"] = alike
+        if alike:
+            out["text"] += (f"; but {', '.join(alike)} fit(s) these logs as well (chi^2 within "
+                            f"{crit:.1f}): these logs cannot tell them apart")
+        remainder = f["chi2_per_dof_after"]
+    dof = max(base.dof, 1.0)
+    out["chi2_per_dof_after"] = remainder
+    out["unexplained"] = bool(remainder > 1.0 + 3.0 * np.sqrt(2.0 / dof))
+    if out["unexplained"]:
+        out["text"] += (f"; a remainder no candidate explains is left (chi^2 per degree of "
+                        f"freedom {remainder:.2f} after the best candidate)")
+    return out
 
 
 def _metrics(model: np.ndarray, data: np.ndarray, resid: np.ndarray, sigma: float) -> dict:

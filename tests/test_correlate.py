@@ -60,15 +60,19 @@ def test_noise_estimate_recovers_white_noise():
 def test_own_run_fits_to_the_noise(tmp_path, spec, runs):
     """Acceleration run, noise, no offsets: chi^2 per degree of freedom within 10 % of 1 (the
     issue's criterion; ~1200 residuals give a standard error of ~4 %), no failing stretch,
-    every fitted offset within 2 standard errors of zero, every channel's error near its noise
-    (error/sigma 0.7-1.3: inputs are fitted, so their residual is below the noise)."""
+    every fitted offset within 2 standard errors of zero, every measured channel's error near
+    its noise (error/sigma 0.7-1.3) and the driver inputs' below it (0.25-1.1: they are fitted
+    per node, pinned by their own measurement and only loosely by the dynamics, so the fitted
+    throttle follows most of its noise; on this run 0.43)."""
     c = cor.correlate(spec, _log(tmp_path, runs["acceleration"], seed=1))
     assert c.fit.chi2_per_dof == pytest.approx(1.0, abs=0.1)
     assert c.stretches == []
     for name, value in c.fit.estimates.items():
         assert abs(value) < 2 * c.fit.stderr(name), name
+    inputs = ("throttle", "brake_pedal_force", "steering_wheel_angle")
     for ch, m in c.channels.items():
-        assert 0.6 < m["rms_over_sigma"] < 1.3, ch
+        lo, hi = (0.25, 1.1) if ch in inputs else (0.7, 1.3)
+        assert lo < m["rms_over_sigma"] < hi, ch
 
 
 @pytest.mark.slow

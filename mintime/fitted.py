@@ -1,0 +1,121 @@
+"""Write a fitted value into the user's vehicle file: ``vehicle_fitted.toml``.
+
+``mintime correlate --add EFFECT`` frees one candidate effect's magnitude, fits it to the logs
+and writes the user's vehicle file again with that value set, everything else as the user wrote
+it (comments, order, layout), and a comment above each changed key saying what was fitted, its
+95 % confidence interval, from which logs and when.  Running ``correlate`` on the written file
+then shows the smaller error and the next candidate.
+
+The file is edited as text, not re-serialised: TOML keeps a user's comments only that way.  A
+key is found as ``name = ...`` on its own line inside its ``[section]`` table; a key the file
+lacks is added at the end of its table (the table is added at the end of the file if it is
+missing too).  A file path given relative to the vehicle file (the tyre file) is written as an
+absolute path, since the fitted file lives in the results directory.  The result is read back and checked against the intended values before it is
+written, so a file this editor cannot handle (a key inside an inline table, a multi-line value)
+is an error, never a silently wrong car.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from mintime.errors import InputError
+from vehicle.parameters import VehicleSpec
+
+DEFAULT_CAR = Path(__file__).resolve().parent.parent / "vehicle" / "data" / "default_car.toml"
+
+
+def _toml_value(value: Any) -> str:
+    """A value written as TOML: booleans lower case, floats with full precision."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return f'"{value}"'
+    return repr(value)
+
+
+def _tables(lines: list[str]) -> list[tuple[str, int, int]]:
+    """``(table name, first line, end line)`` of each ``[table]`` (top level: name '')."""
+    heads = [(0, "")]
+    for i, line in enumerate(lines):
+        m = re.match(r"\s*\[([^\[\]]+)\]\s*(#.*)?$", line)
+        if m:
+            heads.append((i, m.group(1).strip()))
+    out = []
+    for k, (i, name) in enumerate(heads):
+        end = heads[k + 1][0] if k + 1 < len(heads) else len(lines)
+        out.append((name, i, end))
+    return out
+
+
+def set_values(text: str, values: dict[tuple[str, str], Any], comment: str) -> str:
+    """``text`` (a TOML file) with each ``(table, key)`` of ``values`` set, a ``# comment``
+    line above each changed or added key."""
+    lines = text.splitlines()
+    for (table, key), value in values.items():
+        spans = [t for t in _tables(lines) if t[0] == table]
+        new = f"{key} = {_toml_value(value)}"
+        if not spans:
+            lines += ["", f"[{table}]", f"# {comment}", new]
+            continue
+        _, start, end = spans[0]
+        pat = re.compile(rf"\s*{re.escape(key)}\s*=")
+        hit = next((i for i in range(start, end) if pat.match(lines[i])), None)
+        if hit is None:
+            last = end
+            while last > start + 1 and not lines[last - 1].strip():
+                last -= 1
+            lines[last:last] = [f"# {comment}", new]
+        else:
+            tail = re.search(r"\s+#[^\"']*$", lines[hit])
+            lines[hit:hit + 1] = [f"# {comment}", new + (tail.group(0) if tail else "")]
+    return "\n".join(lines) + "\n"
+
+
+def _paths(spec: VehicleSpec, text: str) -> dict[tuple[str, str], str]:
+    """File paths the vehicle file gives relative to itself (the tyre file), made absolute:
+    the fitted file is written elsewhere (the results directory)."""
+    raw = tomllib.loads(text)
+    out = {}
+    for name, p in spec.params.items():
+        if not name.endswith("_file") or name not in spec.values:
+            continue
+        given = (raw.get(p.section, {}) if p.section else raw).get(p.table_key)
+        if isinstance(given, str) and not Path(given).is_absolute():
+            out[(p.section, p.table_key)] = str(Path(spec[name]).resolve())
+    return out
+
+
+def fitted_text(spec: VehicleSpec, changes: dict[str, Any], comment: str) -> str:
+    """The text of ``spec``'s vehicle file with ``changes`` (parameter name -> value) set.
+
+    Raises
+    ------
+    InputError
+        If a change names no key of the vehicle file, or if the edited text does not read back
+        as the intended values.
+    """
+    source = spec.path if spec.path is not None else DEFAULT_CAR
+    text = Path(source).read_text(encoding="utf-8")
+    where: dict[tuple[str, str], Any] = {}
+    for name, value in changes.items():
+        p = spec.params.get(name)
+        if p is None:
+            raise InputError(f"cannot write {name!r} into the vehicle file: it is not a key of "
+                             "the vehicle file")
+        where[(p.section, p.table_key)] = value
+    where.update(_paths(spec, text))
+    out = set_values(text, where, comment)
+    data = tomllib.loads(out)
+    for (table, key), value in where.items():
+        got = data.get(table, {}).get(key) if table else data.get(key)
+        if got != value:
+            raise InputError(f"could not write {table}.{key} = {value!r} into '{source}' (the "
+                             "key is in a form this editor does not change, e.g. an inline "
+                             "table); set it by hand")
+    return out
