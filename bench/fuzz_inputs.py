@@ -4,7 +4,7 @@ Usage::
 
     python bench/fuzz_inputs.py [-n 1000] [--seed 0] [--timeout 30] [--workers 2]
                                 [--solve-budget 1800] [--errors-cli 100] [--max-time 120]
-                                [--keep DIR]
+                                [--grace 300] [--keep DIR]
 
 The cases are drawn by hypothesis (generation only) from the strategies of
 ``tests/test_inputs_properties.py`` (:func:`cases`: the shipped car and tyre file, one of them
@@ -21,7 +21,8 @@ kill, and counts
 - ``hang``: past the timeout (the worker is killed and replaced).
 
 Stage 2 runs cases through ``mintime solve skidpad --intervals 20 --quiet --max-time S``
-(``--workers`` at a time, a kill at ``--max-time`` + 60 s): every case that loaded, in drawing
+(``--workers`` at a time, a kill at ``--max-time`` + ``--grace`` s: a new .tir file or switch is
+a new model structure, whose code is compiled first, a minute or more here): every case that loaded, in drawing
 order, until ``--solve-budget`` seconds have passed, and the first ``--errors-cli`` of the
 input errors (exit 2 expected, with ``mintime: error:``, no traceback).  Exit 0 is a result
 (``non-physical`` if the load stage did not accept that car), 2 an input error, 3 a solve error,
@@ -162,7 +163,8 @@ class Pool:
                 slot["proc"].kill()
 
 
-def cli_case(case: props.Case, loaded: bool, max_time: float) -> tuple[str, str, float]:
+def cli_case(case: props.Case, loaded: bool, max_time: float,
+             grace: float) -> tuple[str, str, float]:
     """(outcome, detail, seconds) of one case through ``mintime solve skidpad``."""
     with tempfile.TemporaryDirectory() as folder:
         car = case.write(Path(folder))
@@ -174,9 +176,9 @@ def cli_case(case: props.Case, loaded: bool, max_time: float) -> tuple[str, str,
         start = time.perf_counter()
         try:
             done = subprocess.run(command, capture_output=True, text=True, cwd=folder,
-                                  timeout=max_time + 60, errors="replace", env=env)
+                                  timeout=max_time + grace, errors="replace", env=env)
         except subprocess.TimeoutExpired:
-            return "hang", f"past {max_time + 60:g} s", max_time + 60
+            return "hang", f"past {max_time + grace:g} s", max_time + grace
         seconds = time.perf_counter() - start
     err = done.stderr
     last = err.strip().splitlines()[-1:] if err.strip() else []
@@ -191,7 +193,7 @@ def cli_case(case: props.Case, loaded: bool, max_time: float) -> tuple[str, str,
 
 
 def run_cli(cases: list[props.Case], loaded: list[bool], workers: int, max_time: float,
-            budget: float) -> list[tuple[str, str, float]]:
+            budget: float, grace: float) -> list[tuple[str, str, float]]:
     """The cases through the command line, ``workers`` at a time; none started past
     ``budget`` seconds (those are 'not run')."""
     start = time.perf_counter()
@@ -199,7 +201,7 @@ def run_cli(cases: list[props.Case], loaded: list[bool], workers: int, max_time:
     def one(k: int) -> tuple[str, str, float]:
         if time.perf_counter() - start > budget:
             return "not run", "past the solve budget", 0.0
-        return cli_case(cases[k], loaded[k], max_time)
+        return cli_case(cases[k], loaded[k], max_time, grace)
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(one, range(len(cases))))
 
@@ -250,6 +252,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="input-error cases also run through mintime solve (default 100)")
     parser.add_argument("--max-time", type=float, default=120.0,
                         help="mintime solve --max-time (default 120 s)")
+    parser.add_argument("--grace", type=float, default=300.0,
+                        help="s past --max-time before a solve is killed as a hang (default "
+                             "300: build and compile)")
     parser.add_argument("--keep", type=Path, default=None, help="keep failing cases' files here")
     args = parser.parse_args(argv)
 
@@ -268,15 +273,16 @@ def main(argv: list[str] | None = None) -> int:
     bad = failures(cases, outcomes, args.keep, "load")
     errors = [k for k, r in enumerate(outcomes) if r[0] == "input error"][:args.errors_cli]
     loaded = [k for k, r in enumerate(outcomes) if r[0] == "result"]
-    for title, picked, budget in (("mintime solve, input errors", errors, float("inf")),
-                                  ("mintime solve, loaded cars", loaded, args.solve_budget)):
+    for tag, picked, budget in (("errors", errors, float("inf")),
+                                ("loaded", loaded, args.solve_budget)):
+        title = f"mintime solve, {'input errors' if tag == 'errors' else 'loaded cars'}"
         start = time.perf_counter()
         sub = [cases[k] for k in picked]
         cli = run_cli(sub, [outcomes[k][0] == "result" for k in picked], args.workers,
-                      args.max_time, budget)
+                      args.max_time, budget, args.grace)
         report.append(table(title, sub, cli, time.perf_counter() - start))
         print(report[-1], flush=True)
-        bad += failures(sub, cli, args.keep, "cli")
+        bad += failures(sub, cli, args.keep, f"cli-{tag}")
     if bad:
         print(f"\n{len(bad)} failing case(s):")
         print("\n".join(bad))
