@@ -126,7 +126,7 @@ def cut(log: Log, seconds: float) -> Log:
                                channels={c: v[keep] for c, v in log.channels.items()})
 
 
-def figures(spec: VehicleSpec, logs: list[Log], repeat: int) -> dict:
+def figures(spec: VehicleSpec, logs: list[Log], repeat: int, rank: bool = False) -> dict:
     """Median times and the fit figures of ``repeat`` correlations of ``logs`` against ``spec``.
 
     Parameters
@@ -145,7 +145,8 @@ def figures(spec: VehicleSpec, logs: list[Log], repeat: int) -> dict:
         ``chi2_per_dof``, ``n_residuals``, ``status`` (of the first run), ``log_s`` (the
         logs' total duration, s), ``runs``.
     """
-    runs: list[Correlation] = [correlate(spec, logs, Options()) for _ in range(repeat)]
+    runs: list[Correlation] = [correlate(spec, logs, Options(candidates=rank))
+                               for _ in range(repeat)]
     first = runs[0]
 
     def median(key: str) -> float:
@@ -159,7 +160,21 @@ def figures(spec: VehicleSpec, logs: list[Log], repeat: int) -> dict:
             "total_s": median("total_s"), "iterations": first.fit.stats["iterations"],
             "iterations_seen": iterations, "chi2_per_dof": first.fit.chi2_per_dof,
             "n_residuals": first.fit.n_residuals, "status": first.fit.stats["status"],
-            "runs": len(runs)}
+            "runs": len(runs), **(_rank_figures(runs) if rank else {})}
+
+
+def _rank_figures(runs: list[Correlation]) -> dict:
+    """With ``--rank``: the score test's and the refits' median times, the refits' iterations,
+    and the ranking's cost in base fits (build + IPOPT of the base fit)."""
+    rank = statistics.median(c.timings["rank_s"] for c in runs)
+    refit = statistics.median(c.timings["refit_s"] for c in runs)
+    base = statistics.median(c.timings["build_s"] + c.timings["solve_s"] for c in runs)
+    first = runs[0]
+    return {"rank_s": rank, "refit_s": refit, "rank_in_base_fits": rank / base,
+            "rank_and_refit_in_base_fits": (rank + refit) / base,
+            "refit_iterations": [r["refit"].get("iterations") for r in first.candidates
+                                 if "refit" in r], "candidates": len(first.candidates),
+            "verdict": first.verdict.get("text")}
 
 
 HEADER = (f"{'case':<16}{'logs':>5}{'log [s]':>9}{'build [s]':>11}{'IPOPT [s]':>11}"
@@ -184,6 +199,9 @@ def main() -> None:
                     help="vehicle values of the car that 'drove' the logs (default: the "
                          "default car itself, so the model is right)")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    ap.add_argument("--rank", action="store_true",
+                    help="also rank the candidate effects and refit the top ones (issue 8: the "
+                         "ranking must cost less than three base fits)")
     args = ap.parse_args()
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
@@ -211,7 +229,7 @@ def main() -> None:
                                  for seed, off in SIX]
             cases.update({f"cut to {s:g} s": [cut(base, s)] for s in CUTS})
     for name, logs in cases.items():
-        report["cases"][name] = figures(spec, logs, repeat)
+        report["cases"][name] = figures(spec, logs, repeat, args.rank)
         print(json.dumps({"case": name, **report["cases"][name]}), flush=True)
     print()
     print(HEADER)
