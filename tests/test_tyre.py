@@ -594,3 +594,15 @@ def test_error_slip_range_not_a_number(tmp_path):
     with pytest.raises(InputError, match=r"broken\.tir' \[LONG_SLIP_RANGE\] KPUMIN = 'abc' is "
                                          r"not a number"):
         read_tir(path)
+
+
+def test_error_coefficient_shadowed_from_another_section(tmp_path):
+    """Regression (bench/fuzz_inputs.py: a skid-pad of 5.87 s instead of 4.77 s): a line
+    'PDY1 = 1' in [MDI_HEADER] was read first by lookups and silently replaced the lateral
+    friction 1.6; a coefficient given in two sections is an InputError.  [UNITS] MASS next to
+    [INERTIA] MASS (the shipped file) stays allowed."""
+    path = _broken(tmp_path, r"^(FILE_FORMAT\s*=.*)$", r"\1\nPDY1 = 1")
+    with pytest.raises(InputError, match=r"line 135: PDY1 is given again \(first on line 5, "
+                                         r"\[MDI_HEADER\]\)"):
+        read_tir(path)
+    assert read_tir(SHIPPED).get("MASS") == "kg"

@@ -251,15 +251,18 @@ _COEFF_SECTIONS = NUMERIC_SECTIONS + _RANGE_SECTIONS + ("MODEL",)
 
 def _duplicate(path: Path, key: str, section: str, number: int,
                home: dict[str, tuple[str, int]]) -> None:
-    """InputError if ``key`` was seen in ``section`` or (both coefficient sections) elsewhere."""
+    """InputError if ``key`` was seen in ``section``, or in another section when one of the two
+    holds coefficients (lookups search every section: a PDY1 in [MDI_HEADER] shadowed the
+    lateral one).  [UNITS] is a namespace of its own (its MASS is not [INERTIA]'s)."""
+    if section == "UNITS":
+        return
     seen = home.get(key)
     if seen is not None:
         other, line = seen
-        if other == section or (other in _COEFF_SECTIONS and section in _COEFF_SECTIONS):
+        if other == section or other in _COEFF_SECTIONS or section in _COEFF_SECTIONS:
             raise InputError(f"tyre file '{path}' line {number}: {key} is given again (first on "
                              f"line {line}, [{other or 'no section'}]); keep one of them")
-    if seen is None or section in _COEFF_SECTIONS:
-        home[key] = (section, number)
+    home[key] = (section, number)
 
 
 def _value(text: str, path: Path, number: int, key: str = "") -> Union[float, str]:
