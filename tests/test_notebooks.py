@@ -1,5 +1,11 @@
-"""Every notebook in notebooks/ runs from top to bottom without an error (nbclient)."""
+"""Every notebook in notebooks/ runs from top to bottom without an error (nbclient).
 
+A notebook whose metadata says ``"mintime": {"long": true}`` (minutes on 2 cores: several fits
+with refits) is marked ``long``: it runs with ``pytest -m long`` or ``MINTIME_LONG=1``, as the
+long tests do, not in the default (CI) run.
+"""
+
+import os
 from pathlib import Path
 
 import nbformat
@@ -9,9 +15,20 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_runs(path):
+def _long(path: Path) -> bool:
+    return bool(nbformat.read(path, as_version=4).metadata.get("mintime", {}).get("long"))
+
+
+PARAMS = [pytest.param(p, id=p.name, marks=[pytest.mark.long] if _long(p) else [])
+          for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", PARAMS)
+def test_notebook_runs(path, request):
     """Execute the notebook in a fresh kernel; any cell error fails the test."""
+    if request.node.get_closest_marker("long") and os.environ.get("MINTIME_LONG") != "1" \
+            and "long" not in (request.config.option.markexpr or ""):
+        pytest.skip("a long notebook: run it with -m long or MINTIME_LONG=1")
     nb = nbformat.read(path, as_version=4)
-    NotebookClient(nb, timeout=600, kernel_name="python3",
+    NotebookClient(nb, timeout=1200, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()
