@@ -267,20 +267,29 @@ def test_hidden_downforce_ranks_first(spec):
 
 @pytest.mark.slow
 def test_hidden_downforce_from_both_example_logs(spec, capsys, tmp_path):
-    """Both shipped logs together (skid-pad and acceleration): downforce first, its one-step
-    magnitude within 2 % of 2.2 m^2; ``mintime correlate --rank`` prints the ranking."""
+    """Both shipped logs together (skid-pad and acceleration): ``mintime correlate --rank``
+    prints the ranking with downforce first, its one-step magnitude within 2 % of 2.2 m^2 and
+    its refit within 1 % (the issue asks 15 %; measured 0.3 %), the truth inside the refit's
+    95 % interval widened by 1 % (the interval is the noise's alone: the collocation and the
+    estimated sigmas are not in it), and the verdict names it."""
+    import json
     from pathlib import Path
     data = Path(__file__).parents[1] / "notebooks" / "data"
     files = [str(data / "skidpad_synthetic.csv"), str(data / "acceleration_synthetic.csv")]
-    assert main(["correlate", *files, "--rank", "--quiet", "--out", str(tmp_path / "o")]) == 0
+    out_dir = tmp_path / "o"
+    assert main(["correlate", *files, "--rank", "--quiet", "--out", str(out_dir)]) == 0
     out = capsys.readouterr().out
-    assert "candidate effects, ranked" in out
+    assert "candidate effects, ranked" in out and "verdict: downforce" in out
     first = [line for line in out.splitlines() if line.strip().startswith("1")][0]
     assert "downforce" in first
-    c = cor.correlate(spec, [p for f in files for p in logs.read_log(f)],
-                      cor.Options(candidates=True))
-    assert c.candidates[0]["name"] == "downforce"
-    assert c.candidates[0]["magnitude_one_step"] == pytest.approx(2.2, rel=0.02)
+    info = json.loads((out_dir / "correlate.json").read_text())
+    top = info["candidates"][0]
+    assert top["name"] == "downforce"
+    assert top["magnitude_one_step"] == pytest.approx(2.2, rel=0.02)
+    assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.01)
+    lo, hi = top["refit"]["ci95"]
+    assert 0.99 * lo < 2.2 < 1.01 * hi
+    assert info["verdict"]["effect"] == "downforce"
 
 
 def test_duplicate_log_names_are_kept_apart(tmp_path, spec, runs):
