@@ -151,3 +151,48 @@ def test_short_logs_of_the_own_car_give_none_and_with_drag_hidden_name_the_pair(
     drag = next(r for r in c1.candidates if r["name"] == "drag")["refit"]
     assert drag["significant"] and drag["magnitude"] == pytest.approx(1.8, rel=0.15)
     assert "cannot tell them apart" in v["text"]
+
+
+def test_a_user_written_effect_is_ranked_and_found(tmp_path, spec, monkeypatch):
+    """A user's effect defined here -- a viscous hub drag, one module with ``PARAMS``,
+    ``apply`` and ``CANDIDATES``, registered by one line in ``vehicle.model.EFFECTS`` -- joins
+    the catalogue and the fit with no other change: hidden at 0.03 N m s/rad in a coast-down
+    (22 -> 18 m/s), the ranking has it, its refit is significant and within 15 % of the truth,
+    and the verdict names it (alone or with the road-load look-alikes it resembles over so
+    narrow a speed range)."""
+    import types
+
+    from vehicle import model as vmodel
+    from vehicle.candidates import Candidate
+    from vehicle.context import WHEELS
+    from vehicle.parameters import Param
+
+    def apply(ctx):
+        """Viscous torque -c omega on every wheel (c = 0: absent, the ordinary build)."""
+        spins = {w: ctx.get(f"omega_{w}") for w in WHEELS}
+        c = ctx.magnitude("hub_drag", 0.0)
+        if c is not None:
+            for w in WHEELS:
+                ctx.wheel_torque[w].append(-c * spins[w])
+
+    hub = types.ModuleType("hub_drag")
+    hub.NAME, hub.READS, hub.PROVIDES, hub.apply = "hub_drag", ("omega_{w}",), (), apply
+    hub.PARAMS = [Param("wheels", "hub_drag", "N m s/rad", "viscous drag of the wheel bearings",
+                        default=0.0, lo=0.0, hi=1.0)]
+    hub.CANDIDATES = [Candidate("hub_drag", "hub_drag", null=0.0, lo=0.0, hi=0.1,
+                                realistic=0.01, unit="N m s/rad", doc="bearing drag")]
+    monkeypatch.setattr(vmodel, "EFFECTS", vmodel.EFFECTS)     # restored after the test
+    vmodel.EFFECTS.append(hub)                                 # the user's registration line
+    try:
+        user = vm.load(None)
+        log = _log_file(tmp_path, user, "coastdown", {"hub_drag": 0.03}, 9, speed=22.0,
+                        end_speed=18.0)
+        c = cor.correlate(user, logs.read_log(log), cor.Options(candidates=True,
+                                                                separate=False))
+    finally:
+        vmodel.EFFECTS.remove(hub)
+    row = next(r for r in c.candidates if r["name"] == "hub_drag")
+    assert row["rank"] <= cor.REFIT_TOP, [r["name"] for r in c.candidates]
+    assert row["refit"]["significant"]
+    assert row["refit"]["magnitude"] == pytest.approx(0.03, rel=0.15)
+    assert "hub_drag" in {c.verdict["effect"], *c.verdict["look_alikes"]}, c.verdict["text"]
