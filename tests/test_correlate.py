@@ -302,3 +302,33 @@ def test_duplicate_log_names_are_kept_apart(tmp_path, spec, runs):
     assert set(c.per_log) == {"run", "run_2"}
     assert abs(c.fit.estimates["run:offset_ay"] - 0.3) < 3 * c.fit.stderr("run:offset_ay")
     assert abs(c.fit.estimates["run_2:offset_ay"] + 0.2) < 3 * c.fit.stderr("run_2:offset_ay")
+
+
+@pytest.mark.long
+def test_a_log_longer_than_a_lap_fits_in_one_problem_mesh_converged(tmp_path, spec, request):
+    """A SYNTHETIC steady-circle log of the default car (speed ramped to the limit on 15 m,
+    ~75 s at 100 Hz, a_y offset +0.1 m/s^2) fitted in one problem at the default mesh (25 Hz
+    nodes): chi^2/dof within 10 % of 1, the offset within 10 % and 3 standard errors; with
+    Radau degree 4 instead of 3, chi^2/dof changes by less than 1e-3 and the offsets by less
+    than 0.1 standard error (mesh-converged; measured 5e-6 and 0.006).  Long (about two
+    minutes on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
+    import os
+    if os.environ.get("MINTIME_LONG") != "1" and \
+            "long" not in (request.config.option.markexpr or ""):
+        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
+    log, truth = synth.synth(spec, "steady_circle", {}, True, 1, {"ay": 0.1})
+    assert truth["duration_s"] >= 60.0
+    path = tmp_path / "circle.csv"
+    logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
+                   [synth.NOTE])
+    pieces = logs.read_log(path)
+    fits = [cor.correlate(spec, pieces, cor.Options(degree=d)) for d in (3, 4)]
+    a, b = (f.fit for f in fits)
+    assert len(fits[0].mesh) == 1                                  # one problem
+    assert a.chi2_per_dof == pytest.approx(1.0, abs=0.1)
+    name = next(k for k in a.estimates if k.endswith("offset_ay"))
+    assert a.estimates[name] == pytest.approx(0.1, rel=0.1)
+    assert abs(a.estimates[name] - 0.1) < 3 * a.stderr(name)
+    assert abs(a.chi2_per_dof - b.chi2_per_dof) < 1e-3
+    for k in a.estimates:
+        assert abs(a.estimates[k] - b.estimates[k]) < 0.1 * a.stderr(k), k
