@@ -101,8 +101,10 @@ the fix, or a :class:`LogWarning` (emitted with :func:`warnings.warn` and kept i
   (warning); a channel with fewer than half its samples numeric is excluded; nothing left is an
   error.
 - units betrayed by magnitudes (:data:`PLAUSIBLE`, and :data:`POSITION_MAX` for ``x``, ``y``):
-  errors naming the likely unit, except an acceleration peak below 0.6 m/s^2 while the speed
-  varies by more than 5 m/s, which is a warning (likely g labelled m/s^2, or a very gentle run).
+  errors naming the likely unit, except an acceleration peak below 0.6 m/s^2 while the car
+  plainly accelerates along that axis (``ax``: the speed varies by more than 5 m/s; ``ay``: speed
+  times yaw rate exceeds 1.2 m/s^2, or without a yaw rate ``ax`` is small too), which is a
+  warning (likely g labelled m/s^2, or a very gentle run).
 - a constant channel (peak-to-peak at most 1e-9 of its size) or a saturated one (more than 20 % of
   its samples exactly at its maximum or at its minimum; exact zero, where a car at rest or a
   released pedal sits, and a throttle at its full travel 1.0 do not count) is excluded
@@ -1137,6 +1139,41 @@ def _implausible(channel: str, peak: float) -> tuple[str, str] | None:
     return None
 
 
+def _peak(s: _Series, channel: str) -> float:
+    """Largest magnitude of a channel's numeric samples (0 for a channel the log lacks)."""
+    v = s.values.get(channel)
+    ok = v[~np.isnan(v)] if v is not None else np.zeros(0)
+    return float(np.max(np.abs(ok))) if len(ok) else 0.0
+
+
+def _moves(s: _Series, channel: str) -> str | None:
+    """Why the log shows the car accelerating along ``channel``'s axis (so a peak below
+    :data:`ACCEL_MIN_PEAK` is likely in g), or None.
+
+    ``ax``: the speed varies by more than :data:`SPEED_VARIES`.  ``ay``: speed times yaw rate
+    (the lateral acceleration of steady cornering) exceeds twice :data:`ACCEL_MIN_PEAK` when the
+    log has a yaw rate; without one, only when ``ax`` is small as well (a straight-line run has a
+    small ``ay`` of its own, which says nothing about the unit).
+    """
+    speed = s.values["speed"]
+    if channel == "ax":
+        return (f"the speed varies by more than {SPEED_VARIES:g} m/s"
+                if np.ptp(speed[~np.isnan(speed)]) > SPEED_VARIES else None)
+    if "yaw_rate" in s.values:
+        vr = _peak_product(speed, s.values["yaw_rate"])
+        return f"speed x yaw rate reaches {vr:.3g} m/s^2" if vr > 2 * ACCEL_MIN_PEAK else None
+    if "ax" in s.values and _peak(s, "ax") < ACCEL_MIN_PEAK and _moves(s, "ax"):
+        return f"ax is as small and the speed varies by more than {SPEED_VARIES:g} m/s"
+    return None
+
+
+def _peak_product(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest magnitude of ``a * b`` over the samples where both are numeric."""
+    prod = a * b
+    ok = prod[~np.isnan(prod)]
+    return float(np.max(np.abs(ok))) if len(ok) else 0.0
+
+
 def _check_magnitudes(s: _Series, rep: _Report) -> None:
     """InputErrors for magnitudes that betray a wrong unit; a warning for accelerations in g."""
     speed = s.values["speed"]
@@ -1157,11 +1194,11 @@ def _check_magnitudes(s: _Series, rep: _Report) -> None:
                 f"with {unit}: {why}; likely the unit is {likely}, not {unit}. Give the right unit "
                 f"in a channel map: [channels] \"{_cut(s.columns[channel])}\" = {{ channel = "
                 f"\"{channel}\", unit = \"...\" }}")
-        if channel in ("ax", "ay") and peak < ACCEL_MIN_PEAK and np.ptp(
-                speed[~np.isnan(speed)]) > SPEED_VARIES:
+        why = _moves(s, channel) if channel in ("ax", "ay") and peak < ACCEL_MIN_PEAK else None
+        if why:
             rep.warn(f"{s.where}: {s.label(channel)} peaks at only {peak:.3g} m/s^2 (read with "
-                     f"{unit}) while the speed varies by more than {SPEED_VARIES:g} m/s: likely g "
-                     f"labelled m/s^2 (give unit = \"g\" in a channel map), or a very gentle run")
+                     f"{unit}) while {why}: likely g labelled m/s^2 (give unit = \"g\" in a "
+                     "channel map), or a very gentle run")
 
 
 # ----------------------------------------------------------------------------- gaps and pieces

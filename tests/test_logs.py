@@ -637,8 +637,36 @@ def test_acceleration_in_g_labelled_m_s2_warns(tmp_path):
     ch["ay"], ch["speed"] = 5 * np.sin(0.9 * t), 10 + 1.5 * t
     write_run(tmp_path / "g.csv", t, ch, {"ay": ("m/s^2", 9.81)})  # g values under m/s^2
     with pytest.warns(LogWarning, match=r"ay \(column 'ay'\) peaks at only 0\.5.* m/s\^2 \(read "
-                                        r"with m/s\^2\) while the speed varies by more than 5 m/s:"
-                                        r" likely g labelled m/s\^2"):
+                                        r"with m/s\^2\) while speed x yaw rate reaches 1\d\.\d "
+                                        r"m/s\^2: likely g labelled m/s\^2"):
+        read_log(tmp_path / "g.csv")
+
+
+def straight_stop(duration: float = 4.0):
+    """A straight-line stop from 20 m/s at 5 m/s^2: ay and yaw rate are sensor noise only."""
+    t, ch = run(duration)
+    rng = np.random.default_rng(3)
+    ch.update(speed=20 - 5 * t, ax=-5 + 0.1 * rng.standard_normal(len(t)),
+              ay=0.15 * rng.standard_normal(len(t)),
+              yaw_rate=0.005 * rng.standard_normal(len(t)))
+    return t, ch
+
+
+@clean
+def test_a_straight_run_with_a_small_ay_does_not_warn(tmp_path):
+    """A stop or a coast-down has a small ay of its own (noise, no cornering): no unit warning
+    (speed x yaw rate stays below 0.2 m/s^2)."""
+    t, ch = straight_stop()
+    write_run(tmp_path / "stop.csv", t, ch)
+    read_log(tmp_path / "stop.csv")
+
+
+def test_ax_in_g_labelled_m_s2_warns_on_a_stop(tmp_path):
+    """A 20 -> 0 m/s stop whose ax peaks at 0.5 "m/s^2": the speed's fall says ax is in g."""
+    t, ch = straight_stop()
+    write_run(tmp_path / "g.csv", t, ch, {"ax": ("m/s^2", 9.81)})  # g values under m/s^2
+    with pytest.warns(LogWarning, match=r"ax \(column 'ax'\) peaks at only 0\.5.* while the "
+                                        r"speed varies by more than 5 m/s: likely g"):
         read_log(tmp_path / "g.csv")
 
 
