@@ -22,7 +22,11 @@ Settings that shape the answer, all recorded in ``correlate.json``:
 * the failing stretches: where a channel's normalised residual stays beyond ``threshold``
   (default 3 sigma) for at least ``min_duration`` (default 0.3 s), isolated samples inside the
   stretch bridged;
-* the operating envelope: residuals binned over speed, |a_y| and a_x.
+* the operating envelope: residuals binned over speed, |a_y| and a_x;
+* gyros on roll and pitch: compared with the time derivative of the model's roll and pitch
+  angles (``rates`` of :class:`ocp.estimation.FitProblem`), which are quasi-static
+  (:mod:`vehicle.load_transfer`): a real body's lag through its roll and pitch modes after a
+  fast input is a misfit the stretches show, not an error of the fit.
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ WHEELS = ("fl", "fr", "rl", "rr")
 class Observation:
     """A log channel and the model quantity it measures (``offset``: the name of a constant
     sensor-offset parameter fitted per log, or None); ``floor``: the smallest sigma [SI] (the
-    channel's resolution), ``lateral``: its sign follows the turn's direction."""
+    channel's resolution), ``lateral``: its sign follows the turn's direction; ``rate``: the
+    channel is the time derivative of the quantity (a gyro on an angle the model computes)."""
 
     channel: str
     quantity: str
@@ -56,6 +61,7 @@ class Observation:
     floor: float
     offset: str | None = None
     lateral: bool = False
+    rate: bool = False
 
 
 OBSERVATIONS: tuple[Observation, ...] = (
@@ -75,10 +81,12 @@ OBSERVATIONS: tuple[Observation, ...] = (
     Observation("brake_pressure_rear", "p_brake_rear", "Pa", 1e3),
     *(Observation(f"suspension_travel_{w}", f"z_{w}", "m", 1e-5) for w in WHEELS),
     Observation("sideslip", "beta", "rad", 1e-4, lateral=True),
+    # The rates of the quasi-static roll and pitch angles (vehicle.load_transfer): right for
+    # inputs slower than the roll and pitch modes; a fast transient shows as a failing stretch.
+    Observation("roll_rate", "phi", "rad/s", 1e-4, lateral=True, rate=True),
+    Observation("pitch_rate", "theta", "rad/s", 1e-4, rate=True),
 )
 BY_CHANNEL = {o.channel: o for o in OBSERVATIONS}
-NOT_MODELLED = {"roll_rate": "the model's roll is quasi-static (no roll dynamics)",
-                "pitch_rate": "the model's pitch is quasi-static (no pitch dynamics)"}
 # Weight of the squared input rates (per second, on rates / their scale): small against the
 # chi^2 of a log (hundreds), it only removes the input wiggles no measurement sees.
 RATE_WEIGHT = 1e-4
@@ -169,7 +177,7 @@ def measurement_model(model: Model, channels: set[str], offsets: bool = True) ->
                                  f"{o.quantity}; remove the channel or switch on the effect "
                                  "that provides it")
             expr = q[o.quantity] + (q[o.offset] if o.offset and offsets else 0)
-            out[f"meas_{o.channel}"] = (expr, o.unit)
+            out[f"meas_{o.channel}"] = (expr, o.unit.removesuffix("/s") if o.rate else o.unit)
         return out
     return _extend(model, params, outputs)
 
@@ -388,7 +396,8 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
     problem = FitProblem(model, segs, measured, free=free, local=local,
                          regularisation={v.name: RATE_WEIGHT for v in model.controls},
                          bounds=widened_bounds(model, sigmas), hessian=options.hessian,
-                         degree=options.degree)
+                         degree=options.degree,
+                         rates=tuple(n for n in measured if BY_CHANNEL[n[5:]].rate))
     return problem, info, pieces
 
 

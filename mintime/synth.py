@@ -5,6 +5,8 @@ comparison with measurements, it generates logs from its own model: the minimum-
 event for a car (any vehicle value changed: the "hidden effect"), its optimal driver inputs
 replayed through the time-domain model by the DAE integrator (IDAS, tolerance 1e-8) from the
 event's start, sampled at 100 Hz, with white sensor noise and constant sensor offsets added.
+The roll and pitch rates are the central differences of the model's (quasi-static) roll and pitch
+angles on the integrator's 200 Hz output grid.
 Every such log says so in its header comment, and so does every output made from it.
 The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer`` and ``braking`` need no
 OCP: a driver model steers, throttles and brakes the same time-domain model
@@ -20,7 +22,7 @@ the aligning moments or tyre relaxation switched on).
 
 Sensor noise (standard deviations, :data:`NOISE`): speed 0.05 m/s (optical/GPS speed sensor),
 a_x and a_y 0.15 m/s^2 (a MEMS IMU on a vibrating chassis after the logger's anti-alias
-filter), yaw rate 0.005 rad/s (0.3 deg/s), steering wheel angle 0.002 rad (0.1 deg, encoder),
+filter), yaw, roll and pitch rates 0.005 rad/s (0.3 deg/s), steering wheel angle 0.002 rad (0.1 deg, encoder),
 throttle 0.3 %, brake pedal force 5 N, wheel speeds 0.2 rad/s (hall sensors), position 0.05 m
 (RTK GNSS), motor torque 1 N m (the inverter's estimate).  These are figures of the project's
 choosing, typical of FS data loggers; they are not taken from a data sheet.
@@ -44,13 +46,15 @@ RATE = 100.0  # Hz
 NOISE = {"speed": 0.05, "ax": 0.15, "ay": 0.15, "yaw_rate": 0.005,
          "steering_wheel_angle": 0.002, "throttle": 0.003, "brake_pedal_force": 5.0,
          **{f"wheel_speed_{w}": 0.2 for w in ("fl", "fr", "rl", "rr")},
-         "x": 0.05, "y": 0.05, "motor_torque": 1.0}
+         "x": 0.05, "y": 0.05, "motor_torque": 1.0, "roll_rate": 0.005, "pitch_rate": 0.005}
 # Log channel <- model channel of the simulated run.
 SOURCE = {"speed": "speed", "ax": "a_x", "ay": "a_y", "yaw_rate": "psi_dot",
           "steering_wheel_angle": "delta_sw", "throttle": "throttle",
           "brake_pedal_force": "f_brake_pedal",
           **{f"wheel_speed_{w}": f"omega_{w}" for w in ("fl", "fr", "rl", "rr")},
           "x": "x_pos", "y": "y_pos", "motor_torque": "t_motor"}
+# Log channel <- model angle whose time derivative it is (the roll and pitch gyros).
+RATES = {"roll_rate": "phi", "pitch_rate": "theta"}
 OFFSETS = ("ax", "ay", "yaw_rate", "steering_wheel_angle")
 MIN_TIME = ("skidpad", "acceleration")
 MANOEUVRES = MIN_TIME + DRIVEN
@@ -128,6 +132,8 @@ def _sampled(ch: dict, t_end: float) -> dict:
     t = np.arange(0.0, t_end + 1e-9, 1.0 / RATE)
     out = {"time": t}
     out.update({k: np.interp(t, ch["t"], ch[v]) for k, v in SOURCE.items()})
+    out.update({k: np.interp(t, ch["t"], np.gradient(ch[v], ch["t"])) for k, v in RATES.items()
+                if v in ch})
     return out
 
 
@@ -152,7 +158,8 @@ def add_sensor_errors(run: dict, rng: np.random.Generator, noise: bool = True,
     """The channels of ``run`` as a logger would record them: plus constant ``offsets`` (log
     channel -> SI value) and white noise of :data:`NOISE`."""
     out = {"time": run["time"].copy()}
-    for k in SOURCE:
+    for k in [*SOURCE, *(r for r in RATES if r in run)]:   # rates last: the others' noise
+        # draws are those of logs written before the gyros were added
         v = run[k] + (offsets or {}).get(k, 0.0)
         if noise:
             v = v + rng.normal(0.0, NOISE[k], v.shape)

@@ -16,7 +16,11 @@ Biegler, *Nonlinear Programming*, ch. 10).
 
 Measurements sit on the mesh nodes: the measured value of node ``k+1`` is compared with the model
 at the last Radau point of interval ``k``, which is that node (``tau = 1``), so no residual is
-interpolated; the first node (the free initial state) carries no residual.  The data enter the
+interpolated; the first node (the free initial state) carries no residual.  A quantity listed in
+``rates`` is measured through its time derivative (a gyro measuring the rate of an angle the model
+computes): its model value at the node is the derivative at ``tau = 1`` of the polynomial through
+its values at the interval's ``d`` collocation points (degree ``d - 1``; exact for polynomials of
+that degree, an error of order ``h^(d-1)``, :func:`end_derivative_weights`).  The data enter the
 interval function as inputs (``y``, ``wt``), so one compiled derivative library serves every
 data set of the same model and free-parameter set.
 
@@ -105,6 +109,10 @@ class FitProblem:
         Variable name -> (lb, ub) overriding the declared bounds.
     hessian : str
         ``'exact'`` or ``'gauss-newton'``.
+    degree : int
+        Radau collocation degree.
+    rates : tuple of str
+        Those of ``measured`` whose data are the quantity's time derivative (its unit per second).
     """
 
     model: Model
@@ -116,6 +124,26 @@ class FitProblem:
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
     hessian: str = "exact"
     degree: int = 3
+    rates: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        stray = [n for n in self.rates if n not in self.measured]
+        if stray:
+            raise ValueError(f"rates {stray} are not among the measured quantities")
+
+
+def end_derivative_weights(tau: np.ndarray) -> np.ndarray:
+    """Weights ``w`` with ``sum_j w_j y(tau_j)`` the derivative at ``tau = 1`` of the polynomial of
+    degree ``d - 1`` through the values ``y(tau_j)`` at the ``d`` points ``tau`` (Lagrange
+    differentiation; per unit of ``tau``, so divide by the interval length for a time rate)."""
+    tau = np.asarray(tau, float)
+    d = len(tau)
+    w = np.empty(d)
+    for j in range(d):
+        others = np.delete(tau, j)
+        basis = np.poly(others) / np.prod(tau[j] - others)   # l_j, coefficients high to low
+        w[j] = np.polyval(np.polyder(basis), 1.0) if d > 1 else 0.0
+    return w
 
 
 def _measure_function(model: Model, names: tuple[str, ...]) -> ca.Function:
@@ -134,7 +162,8 @@ def _measure_function(model: Model, names: tuple[str, ...]) -> ca.Function:
 
 
 def fit_interval_function(model: Model, tau: np.ndarray, measured: tuple[str, ...],
-                          theta_index: list[int], theta_scale: np.ndarray) -> ca.Function:
+                          theta_index: list[int], theta_scale: np.ndarray,
+                          rates: tuple[str, ...] = ()) -> ca.Function:
     """The equations and residuals of one interval, scaled, as an SX Function.
 
     Inputs: ``x0``, ``xc``, ``u``, ``zc`` (as :func:`ocp.transcription.interval_function`), ``th``
@@ -142,7 +171,8 @@ def fit_interval_function(model: Model, tau: np.ndarray, measured: tuple[str, ..
     ``theta_scale * th``), ``h`` (interval length), ``y`` (measured values at the interval's end),
     ``wt`` (1 / sigma, 0 where not measured), ``r`` (control weights, per unit time).
     Outputs: ``coll``, ``xend``, ``alg``, ``con`` as the min-time transcription, ``res`` (the
-    weighted residuals ``wt (y_model - y)``) and ``reg`` (the regularisation cost).
+    weighted residuals ``wt (y_model - y)``) and ``reg`` (the regularisation cost).  ``y_model``
+    is a quantity at the interval's end, or for one of ``rates`` its time derivative there.
     """
     if abs(tau[-1] - 1.0) > 1e-12:
         raise ValueError("fitting needs a scheme whose last collocation point is the interval end "
@@ -170,14 +200,41 @@ def fit_interval_function(model: Model, tau: np.ndarray, measured: tuple[str, ..
             alg.append(model.g(xj, up, zj, p) / sres)
         if len(scon):
             con.append(model.h(xj, up, zj, p) / scon)
-    meas = _measure_function(model, measured)
-    res = wt * (meas(xc[:, -1] * sx, up, zc[:, -1] * sz, p) - y)
+    ym = _measured_values(model, tau, measured, rates, xc * sx, up, zc * sz, p, h)
+    res = wt * (ym - y)
     reg = float(np.sum(B)) * h * ca.sum1(r * u**2)
     outs = [ca.horzcat(*coll), ca.mtimes(xall, D), ca.horzcat(*alg) if nz else ca.SX(0, d),
             ca.horzcat(*con) if len(scon) else ca.SX(0, d), res, reg]
     return ca.Function("fit_interval", [x0, xc, u, zc, th, pf, h, y, wt, r], outs,
                        ["x0", "xc", "u", "zc", "th", "pf", "h", "y", "wt", "r"],
                        ["coll", "xend", "alg", "con", "res", "reg"])
+
+
+def _measured_values(model: Model, tau: np.ndarray, measured: tuple[str, ...],
+                     rates: tuple[str, ...], xc, u, zc, p, h):
+    """The model's value of each measured quantity at an interval's end (physical ``xc``, ``u``,
+    ``zc``: states and algebraics at the collocation points), a rate by
+    :func:`end_derivative_weights` over the collocation points."""
+    meas = _measure_function(model, measured)
+    end = meas(xc[:, -1], u, zc[:, -1], p)
+    if not rates:
+        return end
+    w = end_derivative_weights(tau)
+    rate = sum(w[j] * meas(xc[:, j], u, zc[:, j], p) for j in range(len(tau))) / h
+    return ca.vertcat(*[rate[i] if n in rates else end[i] for i, n in enumerate(measured)])
+
+
+def measured_value_function(model: Model, tau: np.ndarray, measured: tuple[str, ...],
+                            rates: tuple[str, ...] = ()) -> ca.Function:
+    """``values(xc, u, zc, p, h)``: the measured quantities at an interval's end (physical
+    inputs; rates as in :func:`fit_interval_function`), for reporting fitted values."""
+    d = len(tau)
+    x, u, z, p = (model.f.sx_in(i) for i in range(4))
+    xc, zc = ca.SX.sym("xc", x.numel(), d), ca.SX.sym("zc", z.numel(), d)
+    h = ca.SX.sym("h")
+    return ca.Function("fit_values", [xc, u, zc, p, h],
+                       [_measured_values(model, tau, measured, rates, xc, u, zc, p, h)],
+                       ["xc", "u", "zc", "p", "h"], ["y"])
 
 
 def _assemble_sum(shape: tuple, rows: np.ndarray, cols: np.ndarray) -> tuple:
@@ -215,7 +272,8 @@ class EstimationTranscription:
         self.theta_index = [m.index("parameters", n) for n in names]
         self.theta_scale = np.array([m.parameters[i].scale for i in self.theta_index])
         self.interval = fit_interval_function(m, self.tau, tuple(pb.measured), self.theta_index,
-                                              self.theta_scale)
+                                              self.theta_scale, tuple(pb.rates))
+        self.values = measured_value_function(m, self.tau, tuple(pb.measured), tuple(pb.rates))
         self._layout()
         self._build()
 
@@ -645,11 +703,14 @@ class EstimationSolver:
         for kind, blk in (("states", xe), ("controls", ue), ("algebraics", ze)):
             for i, n in enumerate(m.names(kind)):
                 ch.setdefault(n, blk[i])
+        xc = b["XC"] * _scales(m.states)[:, None]
+        zc = b["ZC"] * _scales(m.algebraics)[:, None]
+        ym = np.array(tr.values.map(N)(xc, ue, zc, P, inp["h"]))
         model, data, resid = {}, {}, {}
         for j, name in enumerate(tr.problem.measured):
             if name not in seg.data:
                 continue
-            model[name] = ch[name]
+            model[name] = ym[j]
             data[name] = np.where(inp["wt"][j] > 0, inp["y"][j], np.nan)
             resid[name] = (model[name] - data[name]) * np.where(inp["wt"][j] > 0, inp["wt"][j],
                                                                np.nan)
@@ -828,7 +889,8 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None,
     for seg in problem.segments:
         sub = FitProblem(problem.model, [seg], problem.measured, free=problem.free,
                          local=problem.local, regularisation=problem.regularisation,
-                         bounds=problem.bounds, hessian=problem.hessian, degree=problem.degree)
+                         bounds=problem.bounds, hessian=problem.hessian, degree=problem.degree,
+                         rates=problem.rates)
         solver = EstimationSolver(EstimationTranscription(sub), ipopt, progress)
         parts.append((solver, solver.solve()))
         if not parts[-1][1].stats["success"]:

@@ -304,6 +304,43 @@ def test_duplicate_log_names_are_kept_apart(tmp_path, spec, runs):
     assert abs(c.fit.estimates["run_2:offset_ay"] + 0.2) < 3 * c.fit.stderr("run_2:offset_ay")
 
 
+def _roll_mode(run: dict, f_n: float = 2.0, zeta: float = 0.5) -> dict:
+    """``run`` with its roll rate replaced by that of a car whose body follows the quasi-static
+    roll angle through a roll mode (natural frequency ``f_n`` Hz, damping ratio ``zeta``):
+    ``phi'' = w^2 (phi_qs - phi) - 2 zeta w phi'``, integrated at 1 kHz."""
+    t, rate = run["time"], run["roll_rate"]
+    dt = (t[1] - t[0]) / 10
+    phi_qs = np.interp(np.arange(0.0, t[-1] + dt / 2, dt), t, np.concatenate(
+        [[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))]))
+    w, phi, om, out = 2 * np.pi * f_n, 0.0, 0.0, []
+    for k, target in enumerate(phi_qs):
+        if k % 10 == 0:
+            out.append(om)
+        om += (w**2 * (target - phi) - 2 * zeta * w * om) * dt
+        phi += om * dt
+    return {**run, "roll_rate": np.array(out[:len(t)])}
+
+
+def test_roll_and_pitch_rates_are_fitted_and_a_roll_lag_is_found(tmp_path, spec):
+    """A step steer (0.08 rad in 0.15 s at 15 m/s) logged with roll and pitch gyros: the model's
+    rates are those of its quasi-static roll and pitch angles, so on its own run both fit to the
+    noise (error/sigma 0.6-1.3; measured 1.15 and 0.71: the free throttle follows part of the
+    pitch gyro's noise) with no failing stretch.  The same log from a car whose body rolls
+    through a 2 Hz roll mode (damping 0.5; the quasi-static model has none) fails on roll_rate
+    alone, in a stretch that starts at the step (t = 1 s, within 0.1 s) and ends within 0.5 s of
+    it: the comparison says where and in which channel the model's roll is too simple."""
+    run = synth.model_run(spec, "step_steer", duration=4.0)
+    assert np.max(np.abs(run["roll_rate"])) > 8 * synth.NOISE["roll_rate"]
+    own = cor.correlate(spec, _log(tmp_path, run, seed=1, name="own"))
+    for ch in ("roll_rate", "pitch_rate"):
+        assert 0.6 < own.channels[ch]["rms_over_sigma"] < 1.3, ch
+    assert own.stretches == []
+    lag = cor.correlate(spec, _log(tmp_path, _roll_mode(run), seed=1, name="lag"))
+    assert lag.channels["roll_rate"]["rms_over_sigma"] > 1.4
+    assert len(lag.stretches) == 1 and lag.stretches[0]["channels"] == ["roll_rate"]
+    assert 1.0 <= lag.stretches[0]["t_start"] <= 1.1 and lag.stretches[0]["t_end"] <= 1.5
+
+
 @pytest.mark.long
 def test_a_log_longer_than_a_lap_fits_in_one_problem_mesh_converged(tmp_path, spec, request):
     """A SYNTHETIC steady-circle log of the default car (speed ramped to the limit on 15 m,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ocp.estimation import (EstimationSolver, EstimationTranscription, FitProblem, Segment,
-                            estimation_derivatives, fit)
+                            end_derivative_weights, estimation_derivatives, fit)
 from ocp.model import ModelBuilder
 
 K_TRUE, OMEGA = 2.0, 2.0
@@ -291,3 +291,60 @@ def test_an_input_on_its_bound_is_unbiased_only_with_the_bound_widened():
     assert abs(kept.estimates["k"] - K_TRUE) > 3 * kept.stderr("k")
     assert abs(s_wide - 1.0) < 0.1 * sig["s"]
     assert abs(wide.estimates["k"] - K_TRUE) < 3 * wide.stderr("k")
+
+
+@pytest.mark.parametrize("degree", [2, 3, 4, 5])
+def test_end_derivative_weights_differentiate_polynomials_exactly(degree):
+    """The weights give the derivative at tau = 1 of every polynomial of degree d - 1 through
+    the Radau points exactly (to rounding, 1e-10), and that of t^d with the Lagrange remainder's
+    error (nonzero: the rule is of order d - 1, not better)."""
+    tau = np.array(ca.collocation_points(degree, "radau"))
+    w = end_derivative_weights(tau)
+    for k in range(degree):
+        assert w @ tau**k == pytest.approx(k * 1.0, abs=1e-10)
+    assert abs(w @ tau**degree - degree) > 1e-6
+
+
+def _rate_model():
+    """The decay model with a quantity q = x^2 whose rate a sensor measures."""
+    b = ModelBuilder("decay_rate")
+    x = b.state("x", "-", 1.0)
+    s = b.state("s", "-", 1.0, -5.0, 5.0)
+    u = b.control("u", "1/s", 2.0, -50.0, 50.0)
+    k = b.parameter("k", "1/s", 1.0)
+    b.set_der(x, -k * x + s)
+    b.set_der(s, u)
+    b.output("q", x**2, "-")
+    return b.build()
+
+
+def _rate_fit(n: int):
+    """k from the rate of q alone (and s), noise-free data on n intervals over 4 s: the true
+    rate at the nodes is dq/dt = 2 x (-k x + s) (closed form)."""
+    t = np.linspace(0.0, 4.0, n + 1)
+    x, s = _truth(t)
+    rate = 2 * x * (-K_TRUE * x + s)
+    seg = Segment("a", t, {"q": rate[1:], "s": s[1:]}, {"q": 0.01, "s": 0.05},
+                  guess=lambda tt: {"x": np.interp(tt, t, x), "s": np.interp(tt, t, s)})
+    res = fit(FitProblem(_rate_model(), [seg], ("q", "s"), free={"k": (0.1, 10.0)},
+                         regularisation={"u": 1e-8}, rates=("q",)))
+    assert res.stats["success"], res.stats["status"]
+    return res, rate[1:]
+
+
+def test_a_rate_measurement_fits_the_derivative_and_converges_at_its_order():
+    """A gyro-like channel: only the rate of q = x^2 is measured.  The fit recovers k and
+    reports the fitted rate; the error in k falls with the mesh at the rule's order (degree 3:
+    order 2 in h, so halving h divides it by ~4: between 3 and 5 asserted; measured 4.0 from
+    h = 0.2 to 0.025 s) and is below 2e-3 at h = 0.05 s (measured 1.5e-3)."""
+    coarse, _ = _rate_fit(40)
+    fine, rate = _rate_fit(80)
+    e_coarse, e_fine = (abs(r.estimates["k"] - K_TRUE) for r in (coarse, fine))
+    assert e_fine < 2e-3
+    assert 3.0 < e_coarse / e_fine < 5.0
+    assert np.max(np.abs(fine.segments[0].model["q"] - rate)) < 0.05 * np.max(np.abs(rate))
+
+
+def test_a_rate_must_be_measured():
+    with pytest.raises(ValueError, match=r"rates \['q'\] are not among the measured"):
+        FitProblem(_rate_model(), [], ("s",), rates=("q",))

@@ -186,6 +186,30 @@ def test_load_transfer_at_arbitrary_states(car):
         assert np.sign(out["phi"]) == np.sign(a_y)
 
 
+def test_pitch_angle_closed_form(spec):
+    """Pitch angle of the sprung mass (ISO 8855: nose down positive) in straight braking and
+    driving, aero and anti-features off: each axle sinks by its load change ``-/+ m a_x h / L``
+    over the wheel rates of its two wheels (``2 K_S MR^2``) and its two tyres (``2 K_T``), and
+    theta is the difference over the wheelbase (small angles).  The model computes it through
+    the wheel travels and wheel loads, so this checks their signs and the sum; tolerance 1e-9
+    (the same closed form, to rounding).  Braking pitches the nose down (theta > 0), and a
+    left turn alone does not pitch (the lateral terms cancel per axle)."""
+    car = spec.with_values(aero=False, ic_angle_front=0.0, ic_angle_rear=0.0,
+                           ic_angle_rear_drive=0.0)
+    model, p = _model(car)
+    m, L, h, k_t = car["mass"], car["wheelbase"], car["cg_height"], car["tyre_vertical_stiffness"]
+    for a_x in (-12.0, -3.0, 4.0, 9.0):
+        out = evaluate(model, p, _rolling(car, 15.0), {"a_x": a_x, "a_y": 0.0})
+        dx = m * a_x * h / L
+        sink = {ax: sign * dx / 2 * (1 / (car[f"spring_{ax}"] * car[f"motion_ratio_{ax}"] ** 2)
+                                     + 1 / k_t)
+                for ax, sign in (("front", -1), ("rear", 1))}
+        assert out["theta"] == pytest.approx((sink["front"] - sink["rear"]) / L, rel=1e-9)
+        assert np.sign(out["theta"]) == -np.sign(a_x)
+    turn = evaluate(model, p, _rolling(car, 15.0), {"a_x": 0.0, "a_y": 12.0})
+    assert turn["theta"] == pytest.approx(0.0, abs=1e-12)
+
+
 # ------------------------------------------------------------------------ traction limit
 def test_traction_limited_acceleration(spec):
     """Acceleration event, rear-wheel drive at the traction limit: course notes ch.04 eq.10,

@@ -21,7 +21,12 @@ Course notes ch.03 and ch.10 (eq. numbers of ch.10 "Lateral weight transfer"):
   the suspension travel, and through the camber gain, the inclination angle).
 
 Wheel travel (bump positive) is the spring load change over the wheel rate ``K_S MR^2`` (heave,
-pitch) plus the suspension's share of the roll angle times half the track.
+pitch) plus the suspension's share of the roll angle times half the track.  The pitch angle of
+the sprung mass (ISO 8855: about y, nose down positive) is the difference of the axles' sink --
+mean wheel travel plus the tyre's deflection under the axle's load change, over the tyre's
+vertical stiffness -- over the wheelbase (small angles; zero at rest without downforce).  Roll and
+pitch are quasi-static: the angles follow the accelerations without the roll and pitch modes'
+dynamics, so their rates (what a gyro logs) are right only for inputs slower than those modes.
 """
 
 from __future__ import annotations
@@ -64,7 +69,7 @@ PARAMS = [
 ]
 READS = ("a_x", "a_y", "f_down_front", "f_down_rear", "pitch_transfer_drag",
          "brake_share_front")
-PROVIDES = ("phi", "f_z_{w}", "z_{w}", "anti_dive", "anti_squat")
+PROVIDES = ("phi", "theta", "f_z_{w}", "z_{w}", "anti_dive", "anti_squat")
 
 
 def check(values: dict, where: str) -> None:
@@ -127,7 +132,8 @@ def _anti(ctx: Context, a_x) -> tuple:
 
 
 def apply(ctx: Context) -> None:
-    """Publish ``f_z_<wheel>``, roll angle ``phi`` and suspension travel ``z_<wheel>``."""
+    """Publish ``f_z_<wheel>``, roll angle ``phi``, pitch angle ``theta`` and suspension travel
+    ``z_<wheel>``."""
     p, on = ctx.p, ctx.on(NAME)
     m, L, a = p("mass"), p("wheelbase"), p("cg_to_front_axle")
     a_x, a_y = (ctx.get("a_x"), ctx.get("a_y")) if on else (0, 0)
@@ -140,6 +146,7 @@ def apply(ctx: Context) -> None:
     spring_share = {"front": -(dw_inertia * (1 - a_f) + dw_drag), "rear":
                     dw_inertia * (1 - a_r) + dw_drag}
     ctx.put("phi", phi, "rad", "roll angle of the sprung mass, ISO 8855 (about x)")
+    sink = {"front": 0, "rear": 0}
     for w in WHEELS:
         ax = "front" if w in FRONT else "rear"
         side = -1 if w in LEFT else 1
@@ -152,5 +159,9 @@ def apply(ctx: Context) -> None:
         travel = (spring_share[ax] + down[ax]) / 2 / k_wheel
         travel += side * phi_susp[ax] * p(f"track_{ax}") / 2
         ctx.put(f"z_{w}", travel, "m", f"suspension travel of the {w} wheel, bump positive")
+        tyre = (f_z - static[ax] / 2) / p("tyre_vertical_stiffness")
+        sink[ax] += (travel + tyre) / 2
+    ctx.put("theta", (sink["front"] - sink["rear"]) / L, "rad",
+            "pitch angle of the sprung mass, ISO 8855 (about y, nose down positive)")
     ctx.put("anti_dive", a_f, "-", "share of the front longitudinal transfer through the links")
     ctx.put("anti_squat", a_r, "-", "share of the rear longitudinal transfer through the links")
