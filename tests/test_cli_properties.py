@@ -24,13 +24,12 @@ from __future__ import annotations
 
 import contextlib
 import io
-import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, given
 from hypothesis import strategies as st
 
 import mintime.compare
@@ -40,10 +39,10 @@ from mintime.cli import main
 from mintime.errors import SolveError
 
 import test_tracks_properties as tp
+from _properties import TIME_LIMIT, profile_settings, time_limit
 
-PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
 EXAMPLES = {"ci": 30, "fuzz": 1500}
-TIME_LIMIT = 30.0
+DEADLINE_MS = 10_000  # per example (no solve: the argument checks and the file system)
 
 
 class Reached(SolveError):
@@ -186,7 +185,7 @@ def check_exit(command: Command, monkeypatch) -> int:
         before = _snapshot(folder)
         err = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()), \
-                tp.time_limit(TIME_LIMIT), contextlib.chdir(folder):
+                time_limit(TIME_LIMIT), contextlib.chdir(folder):
             code = main(argv)
         text = err.getvalue()
         assert "Traceback" not in text, text
@@ -213,9 +212,9 @@ def _out_arg(argv: list[str], folder: Path) -> Path | None:
     return value if value.is_absolute() else folder / value
 
 
-@settings(max_examples=EXAMPLES[PROFILE], deadline=10_000, database=None, print_blob=True,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                 HealthCheck.function_scoped_fixture])
+# monkeypatch is function-scoped, not reset between examples: check_exit sets its stubs anew
+@profile_settings(EXAMPLES, deadline_ms=DEADLINE_MS,
+                  suppress=[HealthCheck.function_scoped_fixture])
 @given(command=commands())
 def test_command_lines(command: Command, monkeypatch) -> None:
     code = check_exit(command, monkeypatch)

@@ -27,56 +27,34 @@ more.  ``bench/fuzz_inputs.py`` draws from :func:`cases`.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 import re
-import signal
 import tempfile
 import warnings
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import Any, Iterator
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from mintime.errors import InputError
 from vehicle.parameters import DEFAULT_VEHICLE, VehicleSpec
 from vehicle.ranges import range_of
 
-PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
+import _properties
+from _properties import TIME_LIMIT, time_limit
+
 EXAMPLES = {"ci": {"vehicle": 120, "tir": 100}, "fuzz": {"vehicle": 3600, "tir": 3000}}
 DEADLINE_MS = 5000   # per example: a load takes ~0.1 s here (shared 2-core machine)
-TIME_LIMIT = 30.0    # s: an example running longer is a hang
+# _settings(kind): the settings of one property in HYPOTHESIS_PROFILE's profile
+_settings = partial(_properties.profile_settings, EXAMPLES, deadline_ms=DEADLINE_MS)
 TIR = DEFAULT_VEHICLE.with_name("fs_10in.tir")
 VEHICLE_TEXT = DEFAULT_VEHICLE.read_text()
 TIR_TEXT = TIR.read_text()
 _KEY_LINE = re.compile(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*)(\s*=\s*)(.*?)(\s*(#.*)?)$")
 _TIR_LINE = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(\s*=\s*)(\S*)(.*)$")
-
-
-class Hang(BaseException):
-    """An example ran past :data:`TIME_LIMIT` (BaseException: ``except Exception`` misses it)."""
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float) -> Iterator[None]:
-    """Raise :class:`Hang` in the main thread after ``seconds`` (SIGALRM)."""
-    if not hasattr(signal, "SIGALRM"):
-        yield
-        return
-
-    def on_alarm(signum: int, frame: Any) -> None:
-        raise Hang(f"still running after {seconds:g} s")
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 @dataclass(frozen=True)
@@ -296,12 +274,6 @@ def check_outcome(case: Case, directory: Path) -> tuple[str, str]:
 def _run(case: Case) -> None:
     with tempfile.TemporaryDirectory() as tmp, time_limit(TIME_LIMIT):
         check_outcome(case, Path(tmp))
-
-
-def _settings(kind: str) -> settings:
-    return settings(max_examples=EXAMPLES[PROFILE][kind], deadline=DEADLINE_MS, database=None,
-                    print_blob=True, suppress_health_check=[HealthCheck.too_slow,
-                                                            HealthCheck.data_too_large])
 
 
 @_settings("vehicle")

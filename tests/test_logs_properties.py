@@ -42,23 +42,21 @@ triggered it.
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import json
 import math
 import os
 import re
-import signal
 import tempfile
 import warnings
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 
 from mintime import logs
@@ -66,49 +64,21 @@ from mintime.errors import InputError
 from mintime.logs import (CHANNELS, Log, read_channel_map, read_log, write_aim_csv, write_log,
                           write_motec_csv)
 
+import _properties
+from _properties import TIME_LIMIT, skip_unless_fuzz, time_limit
+
 try:
     import asammdf
 except ImportError:  # the mdf extra is not installed: MDF cases are skipped
     asammdf = None
 
-PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
 EXAMPLES = {  # examples per property and profile
     "ci": {"csv": 200, "map": 80, "mdf": 50, "path": 25},
     "fuzz": {"csv": 6000, "map": 2500, "mdf": 1500, "path": 400},
 }
 DEADLINE_MS = 5000  # hypothesis' deadline per example (CI machines are slow)
-TIME_LIMIT = 30.0  # s; an example running longer is a hang
-
-
-class Hang(BaseException):
-    """An example ran past :data:`TIME_LIMIT` (BaseException: ``except Exception`` misses it)."""
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float) -> Iterator[None]:
-    """Raise :class:`Hang` in the main thread after ``seconds`` (SIGALRM; interrupts reads).
-    Without SIGALRM (Windows) only hypothesis' deadline, after the fact, remains."""
-    if not hasattr(signal, "SIGALRM"):
-        yield
-        return
-
-    def on_alarm(signum: int, frame: Any) -> None:
-        raise Hang(f"still running after {seconds:g} s")
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
-
-
-def profile_settings(test: str, profile: str | None = None) -> settings:
-    """The hypothesis settings of one property in a profile (default: ``HYPOTHESIS_PROFILE``)."""
-    return settings(max_examples=EXAMPLES[profile or PROFILE][test], deadline=DEADLINE_MS,
-                    database=None, print_blob=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                           HealthCheck.filter_too_much])
+# profile_settings(test, profile=None): one property's settings in a profile
+profile_settings = partial(_properties.profile_settings, EXAMPLES, deadline_ms=DEADLINE_MS)
 
 
 # ----------------------------------------------------------------------------- the invariant
@@ -1154,8 +1124,7 @@ def test_a_right_channel_map_reads_the_same_and_its_scale_flips_signs(data):
 @pytest.mark.fuzz
 def test_fuzz_profile_of_the_csv_property(request):
     """The CSV property with the fuzz profile's examples (``pytest -m fuzz``; skipped otherwise)."""
-    if "fuzz" not in (request.config.option.markexpr or "") and PROFILE != "fuzz":
-        pytest.skip("a large run: select it with -m fuzz or HYPOTHESIS_PROFILE=fuzz")
+    skip_unless_fuzz(request)
 
     @given(case=csv_cases())
     @profile_settings("csv", "fuzz")

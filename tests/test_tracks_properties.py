@@ -29,61 +29,33 @@ Profiles: the default (CI) runs about 85 examples in ~8 s (shared machine);
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import signal
 import tempfile
 import warnings
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import event, given
 from hypothesis import strategies as st
 
 from mintime.errors import InputError
 from tracks import load_track
 from tracks import loaders
 
-PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "ci")
+import _properties
+from _properties import TIME_LIMIT, property_settings, skip_unless_fuzz, time_limit
+
 EXAMPLES = {"ci": {"csv": 50, "yaml": 20, "path": 15},
             "fuzz": {"csv": 3000, "yaml": 1500, "path": 300}}
 DEADLINE_MS = 10_000  # hypothesis' deadline per example (the CI machine is shared and slow)
-TIME_LIMIT = 30.0     # s; an example running longer is a hang
-
-
-class Hang(BaseException):
-    """An example ran past :data:`TIME_LIMIT` (BaseException: ``except Exception`` misses it)."""
-
-
-@contextlib.contextmanager
-def time_limit(seconds: float) -> Iterator[None]:
-    """Raise :class:`Hang` in the main thread after ``seconds`` (SIGALRM; interrupts reads)."""
-    if not hasattr(signal, "SIGALRM"):
-        yield
-        return
-
-    def on_alarm(signum: int, frame: Any) -> None:
-        raise Hang(f"still running after {seconds:g} s")
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
-
-
-def profile_settings(test: str, profile: str | None = None) -> settings:
-    """The hypothesis settings of one property in a profile (default: ``HYPOTHESIS_PROFILE``)."""
-    return settings(max_examples=EXAMPLES[profile or PROFILE][test], deadline=DEADLINE_MS,
-                    database=None, print_blob=True,
-                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
-                                           HealthCheck.filter_too_much])
+# profile_settings(test, profile=None): one property's settings in a profile
+profile_settings = partial(_properties.profile_settings, EXAMPLES, deadline_ms=DEADLINE_MS)
 
 
 # ----------------------------------------------------------------------------- the invariant
@@ -413,8 +385,7 @@ def test_paths_that_are_no_track(case: Case) -> None:
     assert run_case(case) == "input error"
 
 
-@settings(max_examples=25, deadline=DEADLINE_MS, database=None,
-          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@property_settings(25, DEADLINE_MS)
 @given(track=tracks())
 def test_valid_tracks_load(track: Track) -> None:
     """Unmutated, finely sampled tracks (< 20 deg per point, noise <= 1 cm) with widths below
@@ -437,8 +408,7 @@ def test_valid_tracks_load(track: Track) -> None:
 @pytest.mark.fuzz
 def test_fuzz_profile_of_the_csv_property(request):
     """The CSV property with the fuzz profile's examples (``pytest -m fuzz``; skipped otherwise)."""
-    if "fuzz" not in (request.config.option.markexpr or "") and PROFILE != "fuzz":
-        pytest.skip("a large run: select it with -m fuzz or HYPOTHESIS_PROFILE=fuzz")
+    skip_unless_fuzz(request)
 
     @profile_settings("csv", "fuzz")
     @given(case=csv_cases())
