@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 from pathlib import Path
-from typing import Sequence, TextIO
+from typing import Any, Callable, Sequence, TextIO
 
 from mintime import __version__, report
 from mintime import run as runner
@@ -40,47 +40,57 @@ COMMANDS: dict[str, str] = {
 LABEL_WIDTH = 38  # column where the values start
 
 
-def intervals_arg(text: str) -> int:
-    """argparse type of ``--intervals``: an integer in [10, 5000]."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or not INTERVALS_MIN <= value <= INTERVALS_MAX:
-        raise argparse.ArgumentTypeError(
-            f"must be an integer from {INTERVALS_MIN} to {INTERVALS_MAX} (mesh intervals), "
-            f"got {text!r}")
-    return value
+def ranged_arg(kind: type, lo: float, hi: float | None, what: str, *, low_open: bool = False,
+               noun: str | None = None) -> Callable[[str], Any]:
+    """An argparse type: a ``kind`` (``int`` or ``float``) inside a range.
+
+    Parameters
+    ----------
+    kind : type
+        ``int`` or ``float``: how the text is read.
+    lo, hi : float
+        The allowed range, both ends included (``hi`` None: no upper end).
+    what : str
+        What the value is, shown in brackets in the message (e.g. ``"mesh intervals"``).
+    low_open : bool
+        ``lo`` itself excluded: the range (lo, hi].
+    noun : str, optional
+        What it must be in the message; default "an integer" or "a number".
+
+    Returns
+    -------
+    callable
+        ``parse(text)``: the value, or :class:`argparse.ArgumentTypeError` with
+        ``must be <noun> from <lo> to <hi> (<what>), got '<text>'`` (argparse names the option).
+    """
+    noun = noun or ("an integer" if kind is int else "a number")
+    if hi is None:
+        allowed = f"{'above' if low_open else 'of at least'} {lo:g}"
+    else:
+        allowed = f"in ({lo:g}, {hi:g}]" if low_open else f"from {lo:g} to {hi:g}"
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        inside = value is not None and (lo < value if low_open else lo <= value) and \
+            (hi is None or value <= hi)
+        if not inside:
+            raise argparse.ArgumentTypeError(f"must be {noun} {allowed} ({what}), got {text!r}")
+        return value
+    return parse
 
 
-def untimed_weight_arg(text: str) -> float:
-    """argparse type of ``--untimed-weight``: a number in (0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = None
-    if value is None or not 0.0 < value <= 1.0:
-        raise argparse.ArgumentTypeError(
-            f"must be a number in (0, 1] (1: the whole run; about 0.02: the timed laps "
-            f"alone), got {text!r}")
-    return value
-
+# The options shared by several commands (sweep, sensitivities import them).
+intervals_arg = ranged_arg(int, INTERVALS_MIN, INTERVALS_MAX, "mesh intervals")
+untimed_weight_arg = ranged_arg(float, 0.0, 1.0, "1: the whole run; about 0.02: the timed laps "
+                                "alone", low_open=True)
+max_time_arg = ranged_arg(float, 1.0, 86400.0, "wall-clock limit of a solve",
+                          noun="a number of seconds")
 
 MAX_TIME_HELP = (f"wall-clock limit of each IPOPT solve in seconds (default {runner.MAX_TIME_S:g}); "
                  "past it the solve stops with a message")
-
-
-def max_time_arg(text: str) -> float:
-    """argparse type of ``--max-time``: seconds, in [1, 86400]."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = None
-    if value is None or not 1.0 <= value <= 86400.0:
-        raise argparse.ArgumentTypeError(
-            f"must be a number of seconds from 1 to 86400 (wall-clock limit of a solve), "
-            f"got {text!r}")
-    return value
 
 
 UNTIMED_HELP = ("weight of the time outside the timed segments in the objective, (0, 1]: 1 "
@@ -147,18 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def positive_arg(lo: float, hi: float, what: str):
+def positive_arg(lo: float, hi: float, what: str) -> Callable[[str], Any]:
     """argparse type: a number in [lo, hi] (``what`` names it in the message)."""
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            value = None
-        if value is None or not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(f"must be a number from {lo:g} to {hi:g} ({what}),"
-                                             f" got {text!r}")
-        return value
-    return parse
+    return ranged_arg(float, lo, hi, what)
 
 
 def _add_correlate(sub) -> None:

@@ -44,6 +44,7 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
+from mintime.cli import ranged_arg
 from mintime.errors import InputError, SolveError
 from ocp import jit
 from ocp.model import Model
@@ -548,17 +549,8 @@ def speeds_arg(text: str) -> np.ndarray:
     return values
 
 
-def directions_arg(text: str) -> int:
-    """argparse type of ``--directions``: an integer in [4, 360]."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = None
-    if value is None or not DIRECTIONS_MIN <= value <= DIRECTIONS_MAX:
-        raise argparse.ArgumentTypeError(
-            f"must be an integer from {DIRECTIONS_MIN} to {DIRECTIONS_MAX} (directions in the "
-            f"ax-ay plane), got {text!r}")
-    return value
+# argparse type of ``--directions``: an integer in [4, 360]
+directions_arg = ranged_arg(int, DIRECTIONS_MIN, DIRECTIONS_MAX, "directions in the ax-ay plane")
 
 
 def add_command(sub) -> None:

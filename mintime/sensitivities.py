@@ -481,7 +481,7 @@ def write(sens: Sensitivities, result: RunResult, out_dir: Path) -> dict:
 # ------------------------------------------------------------------------------ command
 def add_command(sub) -> None:
     """Add ``mintime sensitivities`` to the subparsers ``sub``."""
-    from mintime.cli import UNTIMED_HELP, intervals_arg, untimed_weight_arg
+    from mintime.cli import UNTIMED_HELP, intervals_arg, ranged_arg, untimed_weight_arg
     cmd = sub.add_parser(
         "sensitivities", help="d(score)/d(value) for every numeric vehicle value",
         description="Solve the event once and rank every numeric vehicle value by the change "
@@ -500,7 +500,8 @@ def add_command(sub) -> None:
                      help="elastic suspension links and steering shaft ([effects] compliance)")
     cmd.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
                      help=UNTIMED_HELP)
-    cmd.add_argument("--top", metavar="K", type=int, default=None,
+    cmd.add_argument("--top", metavar="K", type=ranged_arg(int, 1, None, "rows to print"),
+                     default=None,
                      help="print only the K largest effects (the files hold all)")
     cmd.add_argument("--no-indirect", action="store_true",
                      help="only the values that are CasADi parameters (skips one model build "
@@ -513,8 +514,6 @@ def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     from mintime import run as runner
     from tracks.events import get_event
     from vehicle import model as vehicle_model
-    if args.top is not None and args.top < 1:
-        raise InputError(f"--top {args.top} must be a positive number of rows")
     event = get_event(args.event)
     spec = vehicle_model.load(args.vehicle)
     if args.compliant:

@@ -253,7 +253,8 @@ def test_command_writes_ranked_json_and_chart(tmp_path, capsys):
 def test_command_errors(tmp_path, capsys):
     assert main(["sensitivities", "acceleration", "--top", "0", "--out",
                  str(tmp_path / "o")]) == 2
-    assert "--top 0 must be a positive number of rows" in capsys.readouterr().err
+    assert "argument --top: must be an integer of at least 1 (rows to print), got '0'" in \
+        capsys.readouterr().err
     foreign = tmp_path / "foreign"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("mine")
