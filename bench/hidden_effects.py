@@ -29,7 +29,7 @@ import numpy as np
 from mintime import correlate as cor
 from mintime import logs, synth
 from vehicle import model as vm
-from vehicle.candidates import catalogue
+from vehicle.candidates import candidate_spec, catalogue, changes
 
 LOGS = (("acceleration", {}), ("coastdown", {"speed": 22.0, "end_speed": 8.0}),
         ("braking", {"speed": 20.0}), ("step_steer", {}),
@@ -50,12 +50,16 @@ def make_logs(spec, overrides: dict, seed: int, folder: Path) -> list:
 
 def one(spec, cand, seed: int) -> dict:
     """Hide ``cand`` at its realistic magnitude, correlate, add the top candidate."""
+    # The file's value as the fit holds it: a candidate whose need the file has off (link
+    # compliance on a rigid car) is at its null value, whatever the file's scale says.
+    held = candidate_spec(spec)[cand.parameter]
     truth = cand.realistic
-    if np.isclose(truth, spec[cand.parameter]):   # the file already has the typical value
-        truth = min(spec[cand.parameter] + 0.25 * (cand.hi - cand.lo), cand.hi)
+    if np.isclose(truth, held):                     # the file already has the typical value
+        truth = min(held + 0.25 * (cand.hi - cand.lo), cand.hi)
+    hidden = changes(spec, cand, truth)             # with its needs switched on
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        pieces = make_logs(spec, {cand.parameter: truth}, seed, Path(tmp))
+        pieces = make_logs(spec, hidden, seed, Path(tmp))
         t_synth = time.perf_counter() - t0
         c = cor.correlate(spec, pieces, cor.Options(candidates=True))
     names = [r["name"] for r in c.candidates]

@@ -11,7 +11,7 @@ another structure and another build.  A car whose values outside the model's par
 those of a built problem's car (:func:`_signature`) is solved on it without building its model.
 
 Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
-barrier; :data:`WARM_IPOPT`) when the parent sends one of the same structure, else cold from
+barrier; :data:`ocp.solve.WARM_IPOPT`) when the parent sends one of the same structure, else cold from
 the case's own first guess (:func:`mintime.run.make_problem`).  A case that does not converge is
 tried once more from a different first guess -- cold if the first start was warm, else the
 point-mass guess at 80 % of the friction -- and each attempt's IPOPT status is returned.
@@ -32,22 +32,12 @@ from mintime.run import (GUESS_MU, MAX_TIME_S, _guess, _mirror_check, default_in
                          lap_times, make_problem, score)
 from mintime.sweep_case import Case, file_sha256
 from ocp.model import Model
-from ocp.solve import Solver
+from ocp.solve import WARM_IPOPT, Solver
 from ocp.transcription import Problem, Transcription
 from tracks.events import Event, get_event
 from vehicle.model import build_spatial, load
 from vehicle.parameters import VehicleSpec
 
-# Warm start: IPOPT starts from the given primal and dual values (warm_start_init_point) with a
-# barrier near the neighbour's final one and tiny pushes off the bounds, so that it does not
-# throw the start away.  Skid-pad, 60 intervals, from arb_front 12000 N/m: +5 % in 10
-# iterations, +33 % in 15, cla 3.0 -> 3.3 m^2 in 15, against 42 cold; with mu_init 1e-5 and
-# pushes 1e-6: 21 (+5 %); 1e-4: 28.  Smaller than 1e-7 gains nothing (9-10 at +5 %).
-WARM_PUSH = 1e-8
-WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-7,
-              "warm_start_bound_push": WARM_PUSH, "warm_start_bound_frac": WARM_PUSH,
-              "warm_start_mult_bound_push": WARM_PUSH, "warm_start_slack_bound_frac": WARM_PUSH,
-              "warm_start_slack_bound_push": WARM_PUSH}
 CAUTIOUS_MU = 0.8        # retry guess: the point mass at 80 % of the friction of the first guess
 MAX_GROUPS = 4           # built problems kept per worker (least recently used dropped)
 

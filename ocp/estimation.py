@@ -45,7 +45,7 @@ import numpy as np
 from ocp.derivatives import _assemble, _scatter
 from ocp.jit import compiled_all
 from ocp.model import Model
-from ocp.solve import DEFAULT_IPOPT, _Progress, run_ipopt
+from ocp.solve import DEFAULT_IPOPT, WARM_IPOPT, _Progress, run_ipopt
 from ocp.transcription import _scales, make_grid
 
 
@@ -652,6 +652,7 @@ class EstimationSolver:
             self._progress = _Progress(tr.n_var, tr.n_con, 0, progress)
             opts["iteration_callback"] = self._progress
         self.nlp = ca.nlpsol("fit", "ipopt", {"x": tr.V, "f": tr.f, "g": tr.g}, opts)
+        self._opts, self._warm_nlp = opts, None
         self.jac_g = der["jac_g"]
         self._grad = lambda v: der["grad_f"](v, ca.DM())[1]
         self.build_time_s = time.perf_counter() - t0
@@ -672,14 +673,32 @@ class EstimationSolver:
             j = tr.free_names.index(name)
             lbx[j], ubx[j] = lb / tr.theta_scale[j], ub / tr.theta_scale[j]
         args = {"lbx": lbx, "ubx": ubx, "lbg": tr.lbg, "ubg": tr.ubg}
+        nlp = self.nlp
         if warm:
-            warm = dict(warm, x=np.clip(warm["x"], lbx, ubx))
+            freed = (lbx < ubx) & (warm["lbx"] == warm["ubx"]) if "lbx" in warm else \
+                np.zeros(len(lbx), bool)
+            warm = dict(warm, x=np.clip(warm["x"], lbx, ubx),
+                        lam_x=np.where(freed, 0.0, warm["lam_x"]))
+            nlp = self.warm_nlp()
 
         def guess():
             return np.clip(tr.initial_guess(), lbx, ubx)
-        _, stats, w = run_ipopt(self.nlp, args, warm, guess, self._progress)
+        _, stats, w = run_ipopt(nlp, args, warm, guess, self._progress)
+        w.update(lbx=lbx, ubx=ubx)
         stats["build_time_s"] = self.build_time_s
         return self._result(w, stats, (lbx, ubx))
+
+    def warm_nlp(self) -> ca.Function:
+        """The NLP solver for warm starts (built on first use, same derivatives): IPOPT starts
+        from the given primal-dual point with a small barrier (:data:`ocp.solve.WARM_IPOPT`) instead of
+        pushing it back into the interior, so a refit near the base optimum takes a few
+        iterations, not a cold solve's."""
+        if self._warm_nlp is None:
+            opts = dict(self._opts, ipopt={**self._opts["ipopt"], **WARM_IPOPT})
+            tr = self.tr
+            self._warm_nlp = ca.nlpsol("fit_warm", "ipopt", {"x": tr.V, "f": tr.f, "g": tr.g},
+                                       opts)
+        return self._warm_nlp
 
     # -- results ------------------------------------------------------------------------------
     def _theta(self, v: np.ndarray, s: int) -> np.ndarray:
@@ -944,5 +963,10 @@ def merged_warm(parts: list[tuple[EstimationSolver, FitResult]]) -> dict:
     x = [parts[0][1].warm["x"][:ng]] + [r.warm["x"][ng:] for _, r in parts]
     lam_p = sum(r.warm["lam_x"][:ng] for _, r in parts)
     lam_x = [lam_p] + [r.warm["lam_x"][ng:] for _, r in parts]
-    return {"x": np.concatenate(x), "lam_x": np.concatenate(lam_x),
-            "lam_g": np.concatenate([r.warm["lam_g"] for _, r in parts])}
+    out = {"x": np.concatenate(x), "lam_x": np.concatenate(lam_x),
+           "lam_g": np.concatenate([r.warm["lam_g"] for _, r in parts])}
+    if all("lbx" in r.warm for _, r in parts):
+        for k in ("lbx", "ubx"):
+            out[k] = np.concatenate([parts[0][1].warm[k][:ng]] +
+                                    [r.warm[k][ng:] for _, r in parts])
+    return out

@@ -34,6 +34,17 @@ DEFAULT_IPOPT = {
     "sb": "yes",
 }
 
+# Warm start: IPOPT starts from the given primal and dual values (warm_start_init_point) with a
+# barrier near the neighbour's final one and tiny pushes off the bounds, so that it does not
+# throw the start away.  Skid-pad, 60 intervals, from arb_front 12000 N/m: +5 % in 10
+# iterations, +33 % in 15, cla 3.0 -> 3.3 m^2 in 15, against 42 cold; with mu_init 1e-5 and
+# pushes 1e-6: 21 (+5 %); 1e-4: 28.  Smaller than 1e-7 gains nothing (9-10 at +5 %).
+WARM_PUSH = 1e-8
+WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-7,
+              "warm_start_bound_push": WARM_PUSH, "warm_start_bound_frac": WARM_PUSH,
+              "warm_start_mult_bound_push": WARM_PUSH, "warm_start_slack_bound_frac": WARM_PUSH,
+              "warm_start_slack_bound_push": WARM_PUSH}
+
 # The second strategy, tried when the first ends without converging (see mintime.run): the
 # adaptive barrier (quality-function mu oracle, Nocedal, Waechter & Waltz 2009) lets mu rise again
 # after a step into a poorly conditioned region instead of pressing on at a fixed mu; it is slower
