@@ -196,6 +196,10 @@ def _add_correlate(sub) -> None:
                      help="fit this candidate effect's magnitude, print the error before and "
                           "after, and write OUT/vehicle_fitted.toml (your file with the fitted "
                           "value); implies --rank")
+    cor.add_argument("--own", metavar="EFFECT", action="append", default=[],
+                     help="rank also this candidate that adds states to the model (tyre "
+                          "relaxation: relaxation_lateral, relaxation_longitudinal), in a build "
+                          "of its own; implies --rank (--add of such an effect implies it)")
     cor.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
@@ -529,8 +533,10 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     options = cor.Options(mesh_rate=args.mesh_rate, min_speed=args.min_speed,
                           threshold=args.threshold, min_duration=args.min_duration,
                           sigma=sigma, offsets=not args.no_offsets,
-                          candidates=args.rank or args.add is not None, add=args.add)
+                          candidates=args.rank or args.add is not None or bool(args.own),
+                          add=args.add, own=tuple(args.own))
     options.check()
+    options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"
     from mintime.report import check_out_dir
     check_out_dir(out_dir, correlate_report.FILES, correlate_report.DIRS)

@@ -113,6 +113,24 @@ class Options:
     refit: int = REFIT_TOP
     add: str | None = None
     separate: bool = True
+    own: tuple[str, ...] = ()
+
+    def check_own(self) -> None:
+        """InputError for an ``own`` (or ``add``) name that is no candidate, or for ``own``
+        naming a candidate of the shared build."""
+        from vehicle.candidates import catalogue
+        cands = {c.name: c for c in catalogue()}
+        for name in (*self.own, *([self.add] if self.add else [])):
+            if name not in cands:
+                from vehicle.context import suggest
+                raise InputError(f"unknown candidate effect {name!r}; candidates: "
+                                 f"{', '.join(cands)}{suggest(name, cands)}")
+        shared = [n for n in self.own if not cands[n].own_build]
+        if shared:
+            own = [n for n, c in cands.items() if c.own_build]
+            raise InputError(f"--own {shared[0]}: this candidate is in the shared build and "
+                             f"ranked anyway; --own takes the effects that add states "
+                             f"({', '.join(own)})")
 
     def check(self) -> None:
         """InputError for an option out of range."""
@@ -373,9 +391,9 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
     held: dict[str, tuple[float, float]] = {}
     if options.candidates:
         from vehicle.candidates import build_candidate_model, in_model
-        base = build_candidate_model(spec)
+        base = build_candidate_model(spec, own=options.own)
         for c in in_model(base):
-            if not c.own_build and c.parameter not in options.free:
+            if (not c.own_build or c.name in options.own) and c.parameter not in options.free:
                 v = base.parameters[base.index("parameters", c.parameter)].value
                 held[c.parameter] = (v, v)
     model = measurement_model(base, channels, options.offsets)
@@ -461,12 +479,13 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     import time
 
     options = options or Options()
+    options.check_own()
     if options.add:
         from vehicle.candidates import find
-        if find(options.add).own_build:
-            raise InputError(f"--add {options.add}: this effect adds states to the model and is "
-                             "fitted in a build of its own, which --add does not do yet; set it "
-                             "in the vehicle file and correlate again")
+        if find(options.add).own_build and options.add not in options.own:
+            options.own = (*options.own, options.add)        # its build of its own
+        options.candidates = True
+    if options.own:
         options.candidates = True
     t0 = time.perf_counter()
     problem, mesh, pieces = fit_problem(spec, logs, options)
@@ -492,14 +511,14 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
         corr.candidates = rank_candidates(parts, problem, options.alpha)
         t2 = time.perf_counter()
         corr.timings["rank_s"] = t2 - t1
-        refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        joint = refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
         corr.verdict = verdict(corr.candidates, res, options.alpha)
         if corr.verdict.get("look_alikes") and options.separate:
             corr.verdict["separating"] = separate_look_alikes(spec, corr.candidates,
                                                               corr.verdict, options)
         if options.add:
             corr.added = add_effect(spec, parts, problem, res, corr.candidates, options.add,
-                                    ipopt)
+                                    ipopt, joint)
         corr.timings["refit_s"] = time.perf_counter() - t2
     corr.timings.update(build_s=t_build, solve_s=res.stats["solve_time_s"],
                         total_s=time.perf_counter() - t0)
@@ -606,24 +625,28 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
 
 
 def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: list[dict],
-                     top: int = REFIT_TOP, ipopt: dict | None = None) -> None:
+                     top: int = REFIT_TOP, ipopt: dict | None = None) -> tuple | None:
     """Refit the ``top`` candidates of the ranking ``rows`` one at a time and add the results
-    to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others."""
+    to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others.  Returns the
+    joint solver and its warm start (:func:`joint_solver`) for further refits, or None."""
     from vehicle.candidates import in_model
 
     if not rows:
-        return
+        return None
     cands = {c.parameter: c for c in in_model(problem.model)}
     solver, warm = joint_solver(parts, problem, ipopt)
     for r in rows[:top]:
         r["refit"] = refit(solver, warm, base, cands[r["parameter"]], r["critical"])
+    return solver, warm
 
 
 def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitResult,
-               rows: list[dict], name: str, ipopt: dict | None = None) -> dict:
+               rows: list[dict], name: str, ipopt: dict | None = None,
+               joint: tuple | None = None) -> dict:
     """``--add EFFECT``: the candidate ``name`` fitted (its refit from the ranking, or a refit
-    now if it was not among the top ones), and the vehicle-file changes that put it at the
-    fitted magnitude (:func:`vehicle.candidates.changes`)."""
+    now if it was not among the top ones, with the ranking's ``joint`` solver and warm start
+    when given), and the vehicle-file changes that put it at the fitted magnitude
+    (:func:`vehicle.candidates.changes`)."""
     from vehicle.candidates import changes
 
     row = next((r for r in rows if r["name"] == name), None)
@@ -632,7 +655,7 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
                          f"candidates: {', '.join(r['name'] for r in rows)}")
     if "refit" not in row:
         cands = {c.parameter: c for c in _candidates(problem)}
-        solver, warm = joint_solver(parts, problem, ipopt)
+        solver, warm = joint or joint_solver(parts, problem, ipopt)
         row["refit"] = refit(solver, warm, base, cands[row["parameter"]], row["critical"])
     f = row["refit"]
     if not f["converged"]:

@@ -218,6 +218,12 @@ def test_cli_synth_then_correlate(tmp_path, capsys):
     (["synth", "figure8", "--out", "OUT"], "unknown manoeuvre 'figure8'"),
     (["synth", "acceleration", "--out", "OUT", "--offset", "speed=1"], "--offset names 'speed'"),
     (["synth", "acceleration", "--out", "OUT", "--set", "massx=3"], "no parameter 'massx'"),
+    (["correlate", "LOG", "--own", "relaxation_lateal"],
+     r"unknown candidate effect 'relaxation_lateal'; candidates: .*did you mean "
+     r"'relaxation_lateral'"),
+    (["correlate", "LOG", "--add", "dragg"], r"unknown candidate effect 'dragg'"),
+    (["correlate", "LOG", "--own", "drag"], r"--own drag: this candidate is in the shared build "
+                                            r"and ranked anyway; --own takes .*relaxation_lateral"),
 ])
 def test_cli_errors(tmp_path, capsys, args, match):
     """Bad command lines: one message naming what is wrong, exit code 2, no traceback."""
