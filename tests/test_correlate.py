@@ -240,12 +240,12 @@ def test_cli_errors(tmp_path, capsys, args, match):
 
 
 @pytest.mark.slow
-def test_simulate_out_round_trip(tmp_path, capsys):
+def test_simulate_out_round_trip(tmp_path, capsys, runs):
     """``mintime simulate --out`` writes the rigid car's replayed run as a log; correlated with
     the same car (noise-free log: the sigmas are the channels' resolutions) its error is tiny
     compared with sensor noise (error/sigma of the default noise < 0.2 on speed and a_y)."""
     inputs = tmp_path / "inputs.csv"
-    run = synth.model_run(vm.load(None), "skidpad")
+    run = runs["skidpad"]
     lines = ["t [s],delta_sw [rad],throttle [-],f_brake_pedal [N]"]
     for i in range(0, len(run["time"]), 2):
         lines.append(f"{run['time'][i]},{run['steering_wheel_angle'][i]},{run['throttle'][i]},"
@@ -353,31 +353,43 @@ def test_roll_and_pitch_rates_are_fitted_and_a_roll_lag_is_found(tmp_path, spec)
     assert 1.0 <= lag.stretches[0]["t_start"] <= 1.1 and lag.stretches[0]["t_end"] <= 1.5
 
 
-@pytest.mark.long
-def test_a_log_longer_than_a_lap_fits_in_one_problem_mesh_converged(tmp_path, spec, request):
-    """A SYNTHETIC steady-circle log of the default car (speed ramped to the limit on 15 m,
-    ~75 s at 100 Hz, a_y offset +0.1 m/s^2) fitted in one problem at the default mesh (25 Hz
-    nodes): chi^2/dof within 10 % of 1, the offset within 10 % and 3 standard errors; with
-    Radau degree 4 instead of 3, chi^2/dof changes by less than 1e-3 and the offsets by less
-    than 0.1 standard error (mesh-converged; measured 5e-6 and 0.006).  Long (about two
-    minutes on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
-    import os
-    if os.environ.get("MINTIME_LONG") != "1" and \
-            "long" not in (request.config.option.markexpr or ""):
-        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
+def _long_log(tmp_path, spec):
+    """A SYNTHETIC steady-circle log of the default car (15 m, speed ramped to the limit: about
+    75 s at 100 Hz) with an a_y offset of +0.1 m/s^2, read back as a file."""
     log, truth = synth.synth(spec, "steady_circle", {}, True, 1, {"ay": 0.1})
     assert truth["duration_s"] >= 60.0
     path = tmp_path / "circle.csv"
     logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
                    [synth.NOTE])
-    pieces = logs.read_log(path)
-    fits = [cor.correlate(spec, pieces, cor.Options(degree=d)) for d in (3, 4)]
-    a, b = (f.fit for f in fits)
-    assert len(fits[0].mesh) == 1                                  # one problem
-    assert a.chi2_per_dof == pytest.approx(1.0, abs=0.1)
-    name = next(k for k in a.estimates if k.endswith("offset_ay"))
-    assert a.estimates[name] == pytest.approx(0.1, rel=0.1)
-    assert abs(a.estimates[name] - 0.1) < 3 * a.stderr(name)
+    return logs.read_log(path)
+
+
+def test_a_log_longer_than_a_lap_fits_in_one_problem(tmp_path, spec):
+    """The ~75 s steady-circle log fitted in one problem at the default mesh (25 Hz nodes, Radau
+    degree 3: about 1900 intervals): chi^2/dof within 10 % of 1 (the issue's criterion for the
+    model's own run), no failing stretch, and the a_y offset within 10 % and 3 standard errors.
+    That this mesh is converged: the long test below (degree 4 against 3 on this log) and
+    ``test_fit_is_converged_in_the_discretisation`` (the skid-pad log) show it."""
+    c = cor.correlate(spec, _long_log(tmp_path, spec))
+    assert len(c.mesh) == 1                                        # one problem
+    assert c.fit.chi2_per_dof == pytest.approx(1.0, abs=0.1)
+    assert c.stretches == []
+    name = next(k for k in c.fit.estimates if k.endswith("offset_ay"))
+    assert c.fit.estimates[name] == pytest.approx(0.1, rel=0.1)
+    assert abs(c.fit.estimates[name] - 0.1) < 3 * c.fit.stderr(name)
+
+
+@pytest.mark.long
+def test_a_log_longer_than_a_lap_is_mesh_converged(tmp_path, spec, request):
+    """The same log with Radau degree 4 instead of 3: chi^2/dof changes by less than 1e-3 and
+    the offsets by less than 0.1 standard error (mesh-converged; measured 5e-6 and 0.006).
+    Long (about two minutes on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
+    import os
+    if os.environ.get("MINTIME_LONG") != "1" and \
+            "long" not in (request.config.option.markexpr or ""):
+        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
+    pieces = _long_log(tmp_path, spec)
+    a, b = (cor.correlate(spec, pieces, cor.Options(degree=d)).fit for d in (3, 4))
     assert abs(a.chi2_per_dof - b.chi2_per_dof) < 1e-3
     for k in a.estimates:
         assert abs(a.estimates[k] - b.estimates[k]) < 0.1 * a.stderr(k), k
