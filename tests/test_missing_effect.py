@@ -43,11 +43,8 @@ def _long_only_when_asked(request):
 
 def _log_file(tmp_path, spec, manoeuvre, overrides, seed, name=None, **params):
     """A synthetic log written in the mintime log format (as ``mintime synth`` does)."""
-    log, truth = synth.synth(spec, manoeuvre, overrides, True, seed, {}, **params)
-    path = tmp_path / f"{name or manoeuvre}.csv"
-    logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                   [synth.NOTE])
-    return path
+    return _synthetic(tmp_path, spec, overrides, ((manoeuvre, seed, params),),
+                      name=name or manoeuvre)[0]
 
 
 @pytest.mark.long
@@ -199,14 +196,16 @@ def test_a_user_written_effect_is_ranked_and_found(tmp_path, spec, monkeypatch):
     assert "hub_drag" in {c.verdict["effect"], *c.verdict["look_alikes"]}, c.verdict["text"]
 
 
-def _synthetic(tmp_path, spec, hidden, runs, **kw):
-    """Synthetic log files of ``runs`` ((manoeuvre, seed, options) ...) with ``hidden``."""
+def _synthetic(tmp_path, spec, hidden, runs, name=None, **kw):
+    """Synthetic log files of ``runs`` ((manoeuvre, seed, options) ...) with ``hidden`` (and
+    the sensor offsets, mass error, jitter and model extras of ``kw``), named ``name`` or
+    ``<manoeuvre>_<seed>``."""
     out = []
     for manoeuvre, seed, params in runs:
         log, _ = synth.synth(spec, manoeuvre, hidden, True, seed, kw.get("offsets", {}),
                              mass_error=kw.get("mass_error", 0.0), jitter=kw.get("jitter", 0.0),
                              model_extra=kw.get("model_extra"), **params)
-        path = tmp_path / f"{manoeuvre}_{seed}.csv"
+        path = tmp_path / f"{name or f'{manoeuvre}_{seed}'}.csv"
         logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
                        [synth.NOTE])
         out.append(path)
