@@ -238,6 +238,9 @@ def _add_synth(sub) -> None:
                      help=f"the car differs from any vehicle file: {', '.join(EXTRAS)} (e.g. "
                           "--model-extra cornering_stiffness=0.9)")
     syn.add_argument("--seed", metavar="N", type=int, default=0, help="noise seed (default 0)")
+    syn.add_argument("--gyros", action="store_true",
+                     help="log the roll and pitch rates too (the model's quasi-static angles' "
+                          "rates; a fit with them costs more)")
     syn.add_argument("--out", metavar="DIR", type=Path, required=True,
                      help="directory for MANOEUVRE.csv and truth.json")
 
@@ -574,7 +577,7 @@ def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     check_out_dir(args.out, (f"{args.manoeuvre}.csv", "truth.json"))
     log, truth = synth.synth(spec, args.manoeuvre, overrides, args.noise == "default",
                              args.seed, offsets, mass_error=args.mass_error, jitter=args.jitter,
-                             model_extra=extras, **params)
+                             model_extra=extras, gyros=args.gyros, **params)
     synth.write(args.out, args.manoeuvre, log, truth)
     ended = f"; {truth['ended']}" if truth.get("ended") else ""
     print(f"mintime synth {args.manoeuvre}: {truth['duration_s']:.2f} s at "

@@ -5,8 +5,8 @@ comparison with measurements, it generates logs from its own model: the minimum-
 event for a car (any vehicle value changed: the "hidden effect"), its optimal driver inputs
 replayed through the time-domain model by the DAE integrator (IDAS, tolerance 1e-8) from the
 event's start, sampled at 100 Hz, with white sensor noise and constant sensor offsets added.
-The roll and pitch rates are the central differences of the model's (quasi-static) roll and pitch
-angles on the integrator's 200 Hz output grid.
+With ``gyros`` the log also has roll and pitch rates: the central differences of the model's
+(quasi-static) roll and pitch angles on the integrator's 200 Hz output grid.
 Every such log says so in its header comment, and so does every output made from it.
 The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer`` and ``braking`` need no
 OCP: a driver model steers, throttles and brakes the same time-domain model
@@ -95,9 +95,11 @@ EXTRAS = {
 }
 
 
-def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
-              **params: float) -> dict:
-    """The noise-free run: ``time`` [s] at :data:`RATE` and every log channel (SI).
+def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None, *,
+              gyros: bool = False, **params: float) -> dict:
+    """The noise-free run: ``time`` [s] at :data:`RATE` and every log channel (SI); the roll and
+    pitch gyros (:data:`RATES`) only with ``gyros`` (a fit with rate channels costs more: the
+    default logs are those of the channels without them).
 
     ``skidpad`` and ``acceleration``: the minimum-time run replayed through the time-domain
     model (``intervals`` its mesh; no ``params``).  The driven manoeuvres of
@@ -113,7 +115,7 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
             raise InputError(f"the {manoeuvre} run of this car ended after "
                              f"{ch['t'][-1]:.2f} s ({ended}); change the options (a lower "
                              "--param speed, a larger radius) or the car")
-        out = _sampled(ch, ch["t"][-1])
+        out = _sampled(ch, ch["t"][-1], gyros)
         out.update(_stopped=None, _ended=ended, _options=opts,
                    _description=describe(manoeuvre, opts))
         return out
@@ -121,19 +123,20 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None,
         raise InputError(f"{manoeuvre} (a minimum-time run) takes no --param; the driven "
                          f"manoeuvres {', '.join(DRIVEN)} do")
     ch, stopped = _min_time_run(spec, manoeuvre, intervals)
-    out = _sampled(ch, ch["t"][-1])
+    out = _sampled(ch, ch["t"][-1], gyros)
     out.update(_stopped=stopped, _ended=None, _options={},
                _description=f"the minimum-time {manoeuvre} run")
     return out
 
 
-def _sampled(ch: dict, t_end: float) -> dict:
-    """The log channels of a model run ``ch``, at :data:`RATE` from 0 to ``t_end``."""
+def _sampled(ch: dict, t_end: float, gyros: bool = False) -> dict:
+    """The log channels of a model run ``ch``, at :data:`RATE` from 0 to ``t_end`` (with the
+    gyros of :data:`RATES` if ``gyros``)."""
     t = np.arange(0.0, t_end + 1e-9, 1.0 / RATE)
     out = {"time": t}
     out.update({k: np.interp(t, ch["t"], ch[v]) for k, v in SOURCE.items()})
     out.update({k: np.interp(t, ch["t"], np.gradient(ch[v], ch["t"])) for k, v in RATES.items()
-                if v in ch})
+                if gyros and v in ch})
     return out
 
 
@@ -256,7 +259,7 @@ def jittered(t: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarra
 def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed: int,
           offsets: dict[str, float], *, mass_error: float = 0.0, jitter: float = 0.0,
           model_extra: dict | None = None, intervals: int | None = None,
-          **params: float) -> tuple[dict, dict]:
+          gyros: bool = False, **params: float) -> tuple[dict, dict]:
     """A synthetic log of ``manoeuvre`` and its truth.
 
     Parameters
@@ -281,6 +284,8 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
         :data:`EXTRAS` name -> value (None: its default): a car richer than any vehicle file.
     intervals : int, optional
         Mesh of the minimum-time runs.
+    gyros : bool
+        Log the roll and pitch rates as well (:data:`RATES`).
     **params : float
         Options of a driven manoeuvre (:data:`mintime.manoeuvres.PARAMS`).
 
@@ -300,7 +305,7 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
         raise InputError(f"unknown manoeuvre {manoeuvre!r}; give one of {', '.join(MANOEUVRES)}")
     car, hidden = hidden_car(spec, overrides, mass_error, model_extra)
     jittered(np.zeros(1), jitter, np.random.default_rng(0))           # checks the range first
-    run = model_run(car, manoeuvre, intervals, **params)
+    run = model_run(car, manoeuvre, intervals, gyros=gyros, **params)
     if run["_stopped"]:
         raise InputError(f"the {manoeuvre} run of this car could not be replayed in time "
                          f"({run['_stopped']}); change the overrides")
@@ -309,7 +314,7 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
     truth = {"note": NOTE, "manoeuvre": manoeuvre, "description": run["_description"],
              "options": run["_options"],
              "ended": run["_ended"], **hidden, "offsets": offsets,
-             "noise_sigma": NOISE if noise else None, "seed": seed,
+             "noise_sigma": NOISE if noise else None, "seed": seed, "gyros": gyros,
              "timestamp_jitter_s": jitter, "jitter_clip_s": JITTER_CLIP / RATE,
              "sample_rate_hz": RATE, "duration_s": float(run["time"][-1]),
              "vehicle_file": str(spec.path) if spec.path is not None else None,

@@ -63,9 +63,7 @@ def test_own_run_fits_to_the_noise(tmp_path, spec, runs):
     every fitted offset within 2 standard errors of zero, every measured channel's error near
     its noise (error/sigma 0.7-1.3) and the driver inputs' below it (0.25-1.1: they are fitted
     per node, pinned by their own measurement and only loosely by the dynamics, so the fitted
-    throttle follows most of its noise; on this run 0.43).  The roll and pitch gyros (rates of
-    the quasi-static angles, which follow the accelerations and hence the inputs' rates, free
-    per interval) are fitted below their noise too: 0.5-1.3 (pitch rate on this run 0.70)."""
+    throttle follows most of its noise; on this run 0.43)."""
     c = cor.correlate(spec, _log(tmp_path, runs["acceleration"], seed=1))
     assert c.fit.chi2_per_dof == pytest.approx(1.0, abs=0.1)
     assert c.stretches == []
@@ -73,8 +71,7 @@ def test_own_run_fits_to_the_noise(tmp_path, spec, runs):
         assert abs(value) < 2 * c.fit.stderr(name), name
     inputs = ("throttle", "brake_pedal_force", "steering_wheel_angle")
     for ch, m in c.channels.items():
-        lo, hi = (0.25, 1.1) if ch in inputs else (0.5, 1.3) if ch in synth.RATES else \
-            (0.7, 1.3)
+        lo, hi = (0.25, 1.1) if ch in inputs else (0.7, 1.3)
         assert lo < m["rms_over_sigma"] < hi, ch
 
 
@@ -100,11 +97,10 @@ def test_wrong_car_fails_where_the_physics_says(tmp_path, spec, runs):
     less friction: that car cannot corner as the log does, so chi^2/dof is far above 1, the
     model fails over the timed laps, and the lateral acceleration is underpredicted where it is
     high (bins above 1.25 g: mean residual below -5 sigma) while it holds on the straight run-in
-    (|a_y| < 0.25 g: within 2 sigma); the findings say so.  Logged without the roll and pitch
-    gyros: with them IPOPT needs 362 iterations instead of 104 for this car that cannot follow
-    the log (140 s against 37 s; measured), a cost the subject here does not need."""
-    log = _log(tmp_path, {k: v for k, v in runs["skidpad"].items() if k not in synth.RATES},
-               seed=3)
+    (|a_y| < 0.25 g: within 2 sigma); the findings say so.  (Logged without roll and pitch
+    gyros, as synthetic logs are by default: with them IPOPT needs 362 iterations instead of 104
+    for this car that cannot follow the log; measured.)"""
+    log = _log(tmp_path, runs["skidpad"], seed=3)
     wrong = spec.with_values(cla=0.0, lambda_mu_x=0.9, lambda_mu_y=0.9)
     c = cor.correlate(wrong, log)
     assert c.fit.chi2_per_dof > 3.0
@@ -341,7 +337,7 @@ def test_roll_and_pitch_rates_are_fitted_and_a_roll_lag_is_found(tmp_path, spec)
     through a 2 Hz roll mode (damping 0.5; the quasi-static model has none) fails on roll_rate
     alone, in a stretch that starts at the step (t = 1 s, within 0.1 s) and ends within 0.5 s of
     it: the comparison says where and in which channel the model's roll is too simple."""
-    run = synth.model_run(spec, "step_steer", duration=4.0)
+    run = synth.model_run(spec, "step_steer", duration=4.0, gyros=True)
     assert np.max(np.abs(run["roll_rate"])) > 8 * synth.NOISE["roll_rate"]
     own = cor.correlate(spec, _log(tmp_path, run, seed=1, name="own"))
     for ch in ("roll_rate", "pitch_rate"):

@@ -75,6 +75,27 @@ def brake_gain(s, axle: str) -> float:
         s[f"disc_radius_{axle}"]
 
 
+def test_gyros_are_logged_only_when_asked_and_pitch_rate_follows_a_x(spec):
+    """``gyros``: a straight stop logs roll and pitch rates besides the same other channels
+    (identical, noise-free).  The pitch angle in straight braking is proportional to a_x
+    (load transfer m a_x h / L through springs and tyres, the anti-dive share constant:
+    course notes ch.09), theta = -c a_x with c > 0 (ISO 8855: braking pitches the nose down),
+    so on the pedal ramp pitch_rate / (d a_x / dt) is a negative constant: within 5 % (the
+    drag's pitch transfer falls with the speed; measured 2.8 %)."""
+    kw = dict(speed=15.0, cruise=0.5, pedal_force=300.0, pedal_rate=600.0)
+    plain, _ = synth.synth(spec, "braking", {}, False, 0, {}, **kw)
+    with_g, truth = synth.synth(spec, "braking", {}, False, 0, {}, gyros=True, **kw)
+    assert truth["gyros"] and not set(synth.RATES) & set(plain)
+    for k, v in plain.items():
+        assert np.array_equal(v, with_g[k]), k
+    t = with_g["time"]
+    ramp = (t > 0.6) & (t < 0.5 + 300.0 / 600.0 - 0.1)
+    dax = np.gradient(with_g["ax"], t)[ramp]
+    ratio = with_g["pitch_rate"][ramp] / dax
+    assert np.all(dax < 0) and np.all(ratio < 0)
+    assert np.ptp(ratio) < 0.05 * np.max(np.abs(ratio))
+
+
 def test_braking_deceleration_is_pedal_force_times_brake_gains(spec):
     """Held pedal force: ``a_x = -(F_p sum_i g_i / R + drag) / m_eff``.  Tolerance 0.5 %: the
     slip ratio grows with the braking force and stays constant only once the pedal is held,
