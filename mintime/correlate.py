@@ -39,7 +39,7 @@ import numpy as np
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
     Segment, independent, merged_score_test, merged_warm, solve_segments
-from ocp.model import Model, ModelBuilder
+from ocp.model import Model
 from ocp.simulate import add_planar_pose
 from vehicle.context import G
 from vehicle.model import build_vehicle
@@ -415,7 +415,8 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
                          regularisation={v.name: RATE_WEIGHT for v in model.controls},
                          bounds=widened_bounds(model, sigmas), hessian=options.hessian,
                          degree=options.degree,
-                         rates=tuple(n for n in measured if BY_CHANNEL[n[5:]].rate))
+                         rates=tuple(n for n in measured
+                                     if BY_CHANNEL[n.removeprefix("meas_")].rate))
     return problem, info, pieces
 
 

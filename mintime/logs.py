@@ -1176,10 +1176,8 @@ def _peak_product(a: np.ndarray, b: np.ndarray) -> float:
 
 def _check_magnitudes(s: _Series, rep: _Report) -> None:
     """InputErrors for magnitudes that betray a wrong unit; a warning for accelerations in g."""
-    speed = s.values["speed"]
     for channel in [c for c in s.values if c != "time"]:
-        ok = s.values[channel][~np.isnan(s.values[channel])]
-        peak = float(np.max(np.abs(ok)))
+        peak = _peak(s, channel)
         bad = _implausible(channel, peak)
         unit = s.units_given[channel] or "no unit (SI)"
         if bad is not None:
