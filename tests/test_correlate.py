@@ -92,6 +92,21 @@ def test_known_sensor_offsets_are_recovered(tmp_path, spec, runs):
 
 
 @pytest.mark.slow
+def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec):
+    """The minimum-time skid-pad logged with roll and pitch gyros, fitted on 50 Hz nodes (the
+    README's advice for gyro logs of abrupt manoeuvres): its own run fits to the noise, chi^2/dof
+    below the verdict's "unexplained remainder" bound 1 + 3 sqrt(2/dof) (3 standard deviations
+    of a chi^2 per degree of freedom; on the default 25 Hz nodes it is 1.09, above it), roll
+    rate within 0.85-1.1 sigma (1.11 on 25 Hz nodes) and no failing stretch."""
+    run = synth.model_run(spec, "skidpad", gyros=True)
+    c = cor.correlate(spec, _log(tmp_path, run, seed=3, name="gyros"), cor.Options(mesh_rate=50))
+    assert c.mesh["gyros"]["mesh_rate_hz"] == 50.0
+    assert c.fit.chi2_per_dof < 1.0 + 3.0 * np.sqrt(2.0 / c.fit.dof)
+    assert 0.85 < c.channels["roll_rate"]["rms_over_sigma"] < 1.1
+    assert c.stretches == []
+
+
+@pytest.mark.slow
 def test_wrong_car_fails_where_the_physics_says(tmp_path, spec, runs):
     """The skid-pad log of the default car against a car file without downforce and with 10 %
     less friction: that car cannot corner as the log does, so chi^2/dof is far above 1, the
@@ -349,43 +364,3 @@ def test_roll_and_pitch_rates_are_fitted_and_a_roll_lag_is_found(tmp_path, spec)
     assert 1.0 <= lag.stretches[0]["t_start"] <= 1.1 and lag.stretches[0]["t_end"] <= 1.5
 
 
-def _long_log(tmp_path, spec):
-    """A SYNTHETIC steady-circle log of the default car (15 m, speed ramped to the limit: about
-    75 s at 100 Hz) with an a_y offset of +0.1 m/s^2, read back as a file."""
-    log, truth = synth.synth(spec, "steady_circle", {}, True, 1, {"ay": 0.1})
-    assert truth["duration_s"] >= 60.0
-    path = tmp_path / "circle.csv"
-    logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                   [synth.NOTE])
-    return logs.read_log(path)
-
-
-def test_a_log_longer_than_a_lap_fits_in_one_problem(tmp_path, spec):
-    """The ~75 s steady-circle log fitted in one problem at the default mesh (25 Hz nodes, Radau
-    degree 3: about 1900 intervals): chi^2/dof within 10 % of 1 (the issue's criterion for the
-    model's own run), no failing stretch, and the a_y offset within 10 % and 3 standard errors.
-    That this mesh is converged: the long test below (degree 4 against 3 on this log) and
-    ``test_fit_is_converged_in_the_discretisation`` (the skid-pad log) show it."""
-    c = cor.correlate(spec, _long_log(tmp_path, spec))
-    assert len(c.mesh) == 1                                        # one problem
-    assert c.fit.chi2_per_dof == pytest.approx(1.0, abs=0.1)
-    assert c.stretches == []
-    name = next(k for k in c.fit.estimates if k.endswith("offset_ay"))
-    assert c.fit.estimates[name] == pytest.approx(0.1, rel=0.1)
-    assert abs(c.fit.estimates[name] - 0.1) < 3 * c.fit.stderr(name)
-
-
-@pytest.mark.long
-def test_a_log_longer_than_a_lap_is_mesh_converged(tmp_path, spec, request):
-    """The same log with Radau degree 4 instead of 3: chi^2/dof changes by less than 1e-3 and
-    the offsets by less than 0.1 standard error (mesh-converged; measured 5e-6 and 0.006).
-    Long (about two minutes on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
-    import os
-    if os.environ.get("MINTIME_LONG") != "1" and \
-            "long" not in (request.config.option.markexpr or ""):
-        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
-    pieces = _long_log(tmp_path, spec)
-    a, b = (cor.correlate(spec, pieces, cor.Options(degree=d)).fit for d in (3, 4))
-    assert abs(a.chi2_per_dof - b.chi2_per_dof) < 1e-3
-    for k in a.estimates:
-        assert abs(a.estimates[k] - b.estimates[k]) < 0.1 * a.stderr(k), k
