@@ -8,12 +8,16 @@ logs is the same for every candidate: the minimum-time acceleration run and four
 manoeuvres (a coast-down, a straight-line stop, a step steer, a steady circle).  A candidate
 the set does not excite ranks low: that is a finding about the logs, not about the ranking.
 A candidate that adds states (tyre relaxation) is ranked in its own build (``--own``).
+With ``--shown`` each candidate gets instead the short logs of the manoeuvres it declares in
+``shown_by`` and only its top candidate refitted (the design of ``tests/test_hidden_effects.py``,
+seconds per candidate).
 
 Usage::
 
-    python bench/hidden_effects.py [--only drag,downforce] [--out hidden_effects.json]
+    python bench/hidden_effects.py [--only drag,downforce] [--shown] [--out hidden_effects.json]
 
-It runs one correlation per candidate (several minutes each on 2 cores).
+It runs one correlation per candidate (several minutes each on 2 cores; with ``--shown``
+5-40 s).
 """
 
 from __future__ import annotations
@@ -25,22 +29,21 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from mintime import correlate as cor
 from mintime import logs, synth
 from vehicle import model as vm
-from vehicle.candidates import candidate_spec, catalogue, changes
+from vehicle.candidates import catalogue, changes, hidden_value
 
 LOGS = (("acceleration", {}), ("coastdown", {"speed": 22.0, "end_speed": 8.0}),
         ("braking", {"speed": 20.0}), ("step_steer", {}),
         ("steady_circle", {"radius": 15.0, "ramp": 0.3}))
 
 
-def make_logs(spec, overrides: dict, seed: int, folder: Path) -> list:
-    """The log set with ``overrides`` hidden, written and read back as the user would."""
+def make_logs(spec, overrides: dict, seed: int, folder: Path, runs=LOGS) -> list:
+    """The logs of ``runs`` ((manoeuvre, options) ...) with ``overrides`` hidden, written and
+    read back as the user would."""
     out = []
-    for k, (name, params) in enumerate(LOGS):
+    for k, (name, params) in enumerate(runs):
         log, _ = synth.synth(spec, name, overrides, True, seed + k, {}, **params)
         path = folder / f"{name}.csv"
         logs.write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
@@ -49,21 +52,19 @@ def make_logs(spec, overrides: dict, seed: int, folder: Path) -> list:
     return out
 
 
-def one(spec, cand, seed: int) -> dict:
-    """Hide ``cand`` at its realistic magnitude, correlate, add the top candidate."""
-    # The file's value as the fit holds it: a candidate whose need the file has off (link
-    # compliance on a rigid car) is at its null value, whatever the file's scale says.
-    held = candidate_spec(spec)[cand.parameter]
-    truth = cand.realistic
-    if np.isclose(truth, held):                     # the file already has the typical value
-        truth = min(held + 0.25 * (cand.hi - cand.lo), cand.hi)
+def one(spec, cand, seed: int, shown: bool = False) -> dict:
+    """Hide ``cand`` at :func:`hidden_value`, correlate, refit the top candidates; on the
+    shared log set, or with ``shown`` on the candidate's own ``shown_by`` logs (as the CI test
+    ``tests/test_hidden_effects.py`` does)."""
+    truth = hidden_value(spec, cand)
     hidden = changes(spec, cand, truth)             # with its needs switched on
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        pieces = make_logs(spec, hidden, seed, Path(tmp))
+        pieces = make_logs(spec, hidden, seed, Path(tmp), cand.shown_by if shown else LOGS)
         t_synth = time.perf_counter() - t0
         c = cor.correlate(spec, pieces, cor.Options(
-            candidates=True, own=(cand.name,) if cand.own_build else ()))
+            candidates=True, own=(cand.name,) if cand.own_build else (),
+            **({"refit": 1, "separate": False} if shown else {})))
     names = [r["name"] for r in c.candidates]
     row = next(r for r in c.candidates if r["name"] == cand.name)
     fit = row.get("refit") or {}
@@ -95,6 +96,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default="", help="comma-separated candidate names")
     ap.add_argument("--seed", type=int, default=100)
+    ap.add_argument("--shown", action="store_true",
+                    help="each candidate on its own shown_by logs (the CI test's design) instead "
+                         "of the shared five")
     ap.add_argument("--out", type=Path, default=Path("hidden_effects.json"))
     a = ap.parse_args(argv)
     spec = vm.load(None)
@@ -103,7 +107,7 @@ def main(argv=None) -> int:
     rows = []
     for c in cands:
         print(f"{c.name} ...", file=sys.stderr, flush=True)
-        rows.append(one(spec, c, a.seed))
+        rows.append(one(spec, c, a.seed, a.shown))
         a.out.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     print(table(rows))
     print(f"\n{synth.NOTE}; noise {synth.NOISE}", file=sys.stderr)

@@ -297,8 +297,10 @@ def test_user_candidate_joins_the_catalogue(spec):
      "needs 'complaince', which is no \\[effects\\] switch; did you mean 'compliance'"),
     (Candidate("drag", "hub_drag", 0.0, 0.0, 0.1, 0.01, "-", ""),
      "candidates 'drag' and 'drag' share a name"),
+    (Candidate("hub", "hub_drag", 0.0, 0.0, 0.1, 0.01, "-", "", shown_by=("coastdown",)),
+     "shown_by must be a tuple of \\(manoeuvre name, options dict\\)"),
 ], ids=["not-a-candidate", "misspelt-parameter", "realistic-outside", "realistic-null",
-        "misspelt-need", "duplicate-name"])
+        "misspelt-need", "duplicate-name", "malformed-shown-by"])
 def test_malformed_candidate(candidate, match):
     """A malformed declaration is a ModelError naming the effect and the candidate."""
     with pytest.raises(ModelError, match=match):

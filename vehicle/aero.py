@@ -12,7 +12,7 @@ force is an exact zero, so the model equals the aero-off model numerically.
 
 from __future__ import annotations
 
-from vehicle.candidates import Candidate
+from vehicle.candidates import ACCELERATION, COASTDOWN, Candidate
 from vehicle.context import Context
 from vehicle.parameters import Param
 
@@ -29,10 +29,11 @@ CANDIDATES = [
     Candidate("downforce", "cla", null=0.0, lo=0.0, hi=6.0, realistic=3.0, unit="m^2",
               doc="aerodynamic downforce 1/2 rho ClA v_x^2 at the reference point x_aero "
                   "(thesis §4.3); ClA = 0 adds exactly zero load (the aero-off model)",
-              needs=("aero",)),
+              needs=("aero",), shown_by=(ACCELERATION,)),
     Candidate("drag", "cda", null=0.0, lo=0.0, hi=3.0, realistic=1.5, unit="m^2",
               doc="aerodynamic drag 1/2 rho CdA v_x^2 and its pitch transfer (thesis §4.3); "
-                  "CdA = 0 adds exactly zero force (the aero-off model)", needs=("aero",)),
+                  "CdA = 0 adds exactly zero force (the aero-off model)", needs=("aero",),
+              shown_by=(COASTDOWN,)),
 ]
 READS = ("v_x",)
 PROVIDES = ("f_drag", "f_down", "f_down_front", "f_down_rear", "pitch_transfer_drag")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from vehicle.candidates import Candidate
+from vehicle.candidates import BRAKING, Candidate
 from vehicle.context import FRONT, WHEELS, Context
 from vehicle.parameters import Param
 
@@ -35,7 +35,8 @@ CANDIDATES = [
     Candidate("brake_balance", "brake_balance_front", null=None, lo=0.3, hi=0.8,
               realistic=0.55, unit="-",
               doc="balance-bar share to the front master cylinder (course notes ch.16-17); "
-                  "no absent value: found as a deviation from the file's value ('wrong')"),
+                  "no absent value: found as a deviation from the file's value ('wrong')",
+              shown_by=(BRAKING,)),
 ]
 READS = ("f_brake_pedal", "omega_{w}")
 PROVIDES = ("p_brake_{axle}", "t_brake_{w}", "brake_share_front")

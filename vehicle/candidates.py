@@ -36,7 +36,7 @@ the shared candidate build and gets its own (``build_candidate_model(spec, own=(
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any, Sequence
 
@@ -46,7 +46,22 @@ from vehicle.context import suggest
 from vehicle.parameters import VehicleSpec
 
 __all__ = ["Candidate", "catalogue", "find", "candidate_spec", "build_candidate_model",
-           "changes", "in_model"]
+           "changes", "hidden_value", "in_model"]
+
+
+# Manoeuvres that show effects (``Candidate.shown_by``): short, so that proving every candidate
+# on its own logs stays affordable in CI (seconds of log each, 100 Hz).
+ACCELERATION = ("acceleration", {})                 # the minimum-time 75 m run
+COASTDOWN = ("coastdown", {"speed": 24.0, "end_speed": 10.0})
+BRAKING = ("braking", {"speed": 20.0})              # 400 N on the pedal: below the grip limit
+# 700 N: at the grip limit with 15 % less friction, not past it (a locking wheel's speed then
+# needs a finer mesh than the default 25 Hz: wheel_speed_fl 1.22 sigma after the refit at 1000 N)
+HARD_BRAKING = ("braking", {"speed": 20.0, "pedal_force": 700.0, "pedal_rate": 5000.0})
+# 1000 N in 0.2 s: fast into the slip peak, where the tyre's longitudinal lag shows
+PANIC_BRAKING = ("braking", {"speed": 20.0, "pedal_force": 1000.0, "pedal_rate": 5000.0})
+STEADY_CIRCLE = ("steady_circle", {"radius": 15.0, "ramp": 1.0})   # 8 m/s to the limit
+BIG_STEP_STEER = ("step_steer", {"duration": 4.0, "steer": 0.25, "speed": 18.0})
+FAST_STEP_STEER = ("step_steer", {"duration": 3.0, "steer": 0.15, "rise_time": 0.05})
 
 
 @dataclass(frozen=True)
@@ -80,6 +95,11 @@ class Candidate:
     exact_null : bool
         False if the null value cannot be built exactly (a relaxation length of 0 in the state
         form); the candidate build then holds ``lo``, the nearest value that is well posed.
+    shown_by : tuple of (str, dict)
+        Manoeuvres whose logs show the effect: ``(name, options)`` of :mod:`mintime.synth`
+        (the presets below).  With the effect hidden at :func:`hidden_value` in SYNTHETIC logs
+        of these manoeuvres, it ranks first of the whole catalogue and is refitted within 15 %
+        (``tests/test_hidden_effects.py`` checks this for every candidate that declares them).
     """
 
     name: str
@@ -93,6 +113,8 @@ class Candidate:
     needs: tuple[str, ...] = ()
     own_build: bool = False
     exact_null: bool = True
+    shown_by: tuple[tuple[str, dict[str, float]], ...] = field(default=(), hash=False,
+                                                              compare=False)
 
     @property
     def kind(self) -> str:
@@ -134,6 +156,9 @@ def _check(c: Any, effect: str, params: dict, switches: set[str]) -> None:
     if c.null is not None and c.realistic == c.null:
         raise ModelError(f"{where}: realistic = null = {c.null:g}; a realistic magnitude "
                          "switches the effect on")
+    if not all(isinstance(m, tuple) and len(m) == 2 and isinstance(m[0], str) and
+               isinstance(m[1], dict) for m in c.shown_by):
+        raise ModelError(f"{where}: shown_by must be a tuple of (manoeuvre name, options dict)")
     unknown = [n for n in c.needs if n not in switches]
     if unknown:
         raise ModelError(f"{where} needs {unknown[0]!r}, which is no [effects] switch"
@@ -252,6 +277,17 @@ def build_candidate_model(spec: VehicleSpec, own: Sequence[str] = (), name: str 
     model.meta["candidates"] = {c.name: cspec[c.parameter] for c in catalogue(effects)
                                 if c.parameter in present}
     return model
+
+
+def hidden_value(spec: VehicleSpec, candidate: Candidate) -> float:
+    """The magnitude a proof hides in a synthetic log: ``realistic``, or, where the file (as the
+    candidate build holds it) already has that value, a quarter of the range above it (capped
+    at ``hi``) -- so the hidden car always differs from the file."""
+    held = candidate_spec(spec, (candidate.name,) if candidate.own_build else ())[
+        candidate.parameter]
+    if math.isclose(candidate.realistic, held, rel_tol=1e-9, abs_tol=1e-12):
+        return min(held + 0.25 * (candidate.hi - candidate.lo), candidate.hi)
+    return candidate.realistic
 
 
 def in_model(model: Model, effects: Sequence[ModuleType] | None = None) -> list[Candidate]:

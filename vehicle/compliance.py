@@ -38,7 +38,7 @@ import numpy as np
 
 from mintime.errors import InputError
 from vehicle import links
-from vehicle.candidates import Candidate
+from vehicle.candidates import STEADY_CIRCLE, Candidate
 from vehicle.context import FRONT, G, LEFT, WHEELS, Context, expand
 from vehicle.kinematics import HARDPOINTS as POINTS
 from vehicle.kinematics import corner_from_values as corner
@@ -106,11 +106,13 @@ CANDIDATES = [
               realistic=1.0, unit="-",
               doc="elastic suspension links: elongation e = s t / k of every link (thesis §5, "
                   "eqs. 37-45); s = 0 gives e = 0 and upright rotations exactly 0 (the rigid "
-                  "model), 1 the links' materials", needs=("compliance",)),
+                  "model), 1 the links' materials", needs=("compliance",),
+              shown_by=(STEADY_CIRCLE,)),
     Candidate("steering_compliance", "steering_compliance_scale", null=0.0, lo=0.0, hi=3.0,
               realistic=1.0, unit="-",
               doc="steering-shaft twist s T L/(GJ) (thesis eq. 35); s = 0 gives a twist of "
-                  "exactly 0 (a rigid shaft), 1 the shaft of the file", needs=("compliance",)),
+                  "exactly 0 (a rigid shaft), 1 the shaft of the file", needs=("compliance",),
+              shown_by=(STEADY_CIRCLE,)),
 ]
 READS: tuple[str, ...] = ()
 FINALIZE_READS = ("f_body_{w}", "f_z_{w}", "m_z_{w}")

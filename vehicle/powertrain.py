@@ -16,7 +16,7 @@ two driven wheels (ch.15).  Differentials:
 
 from __future__ import annotations
 
-from vehicle.candidates import Candidate
+from vehicle.candidates import ACCELERATION, Candidate
 from vehicle.context import Context, smooth_min
 from vehicle.parameters import Param
 
@@ -41,13 +41,15 @@ CANDIDATES = [
     Candidate("driveline_inertia", "motor_inertia", null=0.0, lo=0.0, hi=0.2,
               realistic=0.0383, unit="kg m^2",
               doc="motor rotor inertia referred to the rear wheels, I_motor G^2 shared by the "
-                  "two (course notes ch.15); 0 adds exactly zero inertia"),
+                  "two (course notes ch.15); 0 adds exactly zero inertia",
+              shown_by=(ACCELERATION,)),
     Candidate("power_limit", "electric_power_limit", null=None, lo=20e3, hi=120e3,
               realistic=70e3, unit="W",
               doc="electrical power limit at the accumulator (FS rules: 80 kW); 'no limit' is "
                   "no number the smooth minimum holds exactly, so the limit stays a structural "
                   "switch ([effects] power_limit) and the candidate is found as a deviation "
-                  "from the file's value ('wrong'); with the switch off it is not in the model"),
+                  "from the file's value ('wrong'); with the switch off it is not in the model",
+              shown_by=(ACCELERATION,)),
 ]
 READS = ("omega_rl", "omega_rr", "throttle")
 PROVIDES = ("omega_motor", "t_motor", "p_electric", "t_drive_rl", "t_drive_rr")

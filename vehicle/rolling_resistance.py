@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from vehicle.candidates import Candidate
+from vehicle.candidates import COASTDOWN, Candidate
 from vehicle.context import WHEELS, Context
 from vehicle.parameters import Param
 
@@ -44,7 +44,8 @@ CANDIDATES = [
     Candidate("rolling_resistance", "rolling_resistance_coefficient", null=0.0, lo=0.0, hi=0.05,
               realistic=0.015, unit="-",
               doc="rolling resistance torque c_rr F_z R on every wheel (course notes ch.14 "
-                  "R = C_r m g, C_r 0.015-0.02; ISO 28580); 0 leaves the term out exactly"),
+                  "R = C_r m g, C_r 0.015-0.02; ISO 28580); 0 leaves the term out exactly",
+              shown_by=(COASTDOWN,)),
 ]
 
 

@@ -12,7 +12,7 @@ With ``[effects] kinematics`` the camber comes from the hardpoints over wheel an
 from __future__ import annotations
 
 from vehicle import geometry
-from vehicle.candidates import Candidate
+from vehicle.candidates import BIG_STEP_STEER, STEADY_CIRCLE, Candidate
 from vehicle.context import LEFT, WHEELS, Context
 from vehicle.parameters import Param
 
@@ -33,8 +33,9 @@ CANDIDATES = [
               realistic=gain, unit="rad/m",
               doc=f"{axle} camber change per wheel bump (thesis §4.7 eq. 27); 0 leaves the "
                   "static camber and the roll; not in the model with [effects] kinematics "
-                  "(camber from the hardpoints) or camber off")
-    for axle, gain in (("front", -0.35), ("rear", -0.30))
+                  "(camber from the hardpoints) or camber off", shown_by=shown)
+    for axle, gain, shown in (("front", -0.35, (STEADY_CIRCLE,)),
+                              ("rear", -0.30, (STEADY_CIRCLE, BIG_STEP_STEER)))
 ]
 READS = ("v_x", "z_{w}", "x_rack", "phi", "kinematic_fits")
 PROVIDES = ("gamma_{w}",)

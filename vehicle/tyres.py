@@ -28,7 +28,8 @@ from pathlib import Path
 import casadi as ca
 
 from mintime.errors import InputError
-from vehicle.candidates import Candidate
+from vehicle.candidates import (FAST_STEP_STEER, HARD_BRAKING, PANIC_BRAKING, STEADY_CIRCLE,
+                                Candidate)
 from vehicle.context import LEFT, WHEELS, Context, smooth_max
 from vehicle.parameters import Param
 from vehicle.ranges import RANGES
@@ -69,21 +70,23 @@ CANDIDATES = [
               realistic=2.0, unit="-",
               doc="scaling of the Magic Formula's fall-off of peak friction with load, PDX2 and "
                   "PDY2 in mu = (PD1 + PD2 dfz) ... (Pacejka 2012 eqs. 4.E13, 4.E23); 1 is the "
-                  "file's tyre exactly"),
+                  "file's tyre exactly", shown_by=(STEADY_CIRCLE,)),
     Candidate("friction_x", "lambda_mu_x", null=1.0, lo=0.3, hi=1.5, realistic=0.85,
               unit="-", doc="road friction scaling of the longitudinal peak friction, on top "
                             "of the file's LMUX (Pacejka 2012 §4.3.2, lambda_mu_x); 1 is the "
-                            "file's tyre exactly"),
+                            "file's tyre exactly", shown_by=(HARD_BRAKING,)),
     Candidate("friction_y", "lambda_mu_y", null=1.0, lo=0.3, hi=1.5, realistic=0.85,
               unit="-", doc="road friction scaling of the lateral peak friction, on top of the "
                             "file's LMUY (Pacejka 2012 §4.3.2, lambda_mu_y); 1 is the file's "
-                            "tyre exactly"),
+                            "tyre exactly", shown_by=(STEADY_CIRCLE,)),
     Candidate("relaxation_lateral", "relaxation_length_lateral", null=0.0, lo=0.01, hi=1.0,
               realistic=0.2, unit="m", doc=_RELAXATION.format(s="alpha"),
-              needs=("tyre_relaxation",), own_build=True, exact_null=False),
+              needs=("tyre_relaxation",), own_build=True, exact_null=False,
+              shown_by=(FAST_STEP_STEER,)),
     Candidate("relaxation_longitudinal", "relaxation_length_longitudinal", null=0.0, lo=0.01,
               hi=1.0, realistic=0.1, unit="m", doc=_RELAXATION.format(s="kappa"),
-              needs=("tyre_relaxation",), own_build=True, exact_null=False),
+              needs=("tyre_relaxation",), own_build=True, exact_null=False,
+              shown_by=(PANIC_BRAKING,)),
 ]
 READS = ("v_x", "v_y", "psi_dot", "x_wheel", "y_wheel", "omega_{w}", "delta_{w}",
          "delta_compliance_{w}", "gamma_{w}", "gamma_compliance_{w}", "f_z_{w}")

@@ -1,0 +1,16 @@
+"""Parallel runs (pytest-xdist, ``-n auto --dist loadgroup``, the README's test command).
+
+Every test is put in the group of its module, so that one worker runs a whole module and
+builds its module-scoped fixtures (built models, solved events) once.  A module that sets
+``XDIST_SPLIT = True`` (its tests share nothing heavy) is left ungrouped, and its tests are
+spread over the workers one by one.  Without xdist the marks do nothing.
+"""
+
+import pytest
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        module = item.module
+        if module is not None and not getattr(module, "XDIST_SPLIT", False):
+            item.add_marker(pytest.mark.xdist_group(module.__name__))
