@@ -16,7 +16,6 @@ import importlib
 import json
 import sys
 
-import numpy as np
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
@@ -506,6 +505,9 @@ def format_added(corr) -> list[str]:
     lines = [f"  added {a['name']}: {a['parameter']} = {a['magnitude']:.5g} (95 % "
              f"{a['ci95'][0]:.4g} .. {a['ci95'][1]:.4g}), chi^2 drop {a['chi2_drop']:.1f}, "
              f"chi^2/dof {corr.fit.chi2_per_dof:.3f} -> {a['chi2_per_dof_after']:.3f}",
+             *[f"    refitted with it (added before): {t['parameter']} = {t['magnitude']:.5g} "
+               f"(95 % {t['ci95'][0]:.4g} .. {t['ci95'][1]:.4g})"
+               for t in a["together"].values()],
              f"    {'channel':<24}{'NRMSE before':>14}{'after':>10}{'error/sigma after':>20}"]
     for ch, before in a["nrmse_before"].items():
         after = a["nrmse_after"].get(ch, float("nan"))

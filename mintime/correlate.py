@@ -592,9 +592,10 @@ def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
 
 
 def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
-          critical: float) -> dict:
+          critical: float, also: tuple = ()) -> dict:
     """Fit ``candidate``'s magnitude (free over its realistic range ``lo..hi``), everything
-    else as in the base fit, started from the base fit's optimum.
+    else as in the base fit, started from the base fit's optimum; the candidates ``also``
+    (effects added in earlier rounds) free with it, their magnitudes under ``together``.
 
     Returns the magnitude, its standard error and 95 % interval (Gauss-Newton covariance,
     ``1.96 sigma``), the chi^2 drop (the likelihood-ratio statistic: chi^2 with one degree of
@@ -604,7 +605,7 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
     ``significant``: drop above ``critical`` and not on a limit.
     """
     p = candidate.parameter
-    res = solver.solve(warm, free={p: (candidate.lo, candidate.hi)})
+    res = solver.solve(warm, free={c.parameter: (c.lo, c.hi) for c in (candidate, *also)})
     if not res.stats["success"]:
         return {"converged": False, "status": res.stats["status"],
                 "iterations": res.stats["iterations"]}
@@ -622,6 +623,11 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
             "rms_over_sigma_after": {c: after[c]["rms_over_sigma"] for c in before
                                      if c in after},
             "iterations": res.stats["iterations"], "solve_s": res.stats["solve_time_s"],
+            "together": {c.name: {"parameter": c.parameter, "magnitude": res.estimates[c.parameter],
+                                  "stderr": res.stderr(c.parameter),
+                                  "ci95": [res.estimates[c.parameter] - 1.96 * res.stderr(
+                                      c.parameter), res.estimates[c.parameter] + 1.96 *
+                                      res.stderr(c.parameter)]} for c in also},
             "_fit": res}
 
 
@@ -647,24 +653,35 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
     """``--add EFFECT``: the candidate ``name`` fitted (its refit from the ranking, or a refit
     now if it was not among the top ones, with the ranking's ``joint`` solver and warm start
     when given), and the vehicle-file changes that put it at the fitted magnitude
-    (:func:`vehicle.candidates.changes`)."""
+    (:func:`vehicle.candidates.changes`).
+
+    Effects that earlier rounds of ``--add`` fitted into this vehicle file
+    (:func:`mintime.fitted.added_before`) are refitted together with it: each was fitted while
+    the effect added now was missing, so its value carries part of that effect (a power limit
+    fitted on a log whose car also had a heavier rotor), and holding it would leave that part
+    in the residual."""
+    from mintime.fitted import added_before
     from vehicle.candidates import changes
 
     row = next((r for r in rows if r["name"] == name), None)
     if row is None:
         raise InputError(f"--add {name}: this effect is not a candidate of this car's model; "
                          f"candidates: {', '.join(r['name'] for r in rows)}")
-    if "refit" not in row:
-        cands = {c.parameter: c for c in _candidates(problem)}
+    cands = {c.name: c for c in _candidates(problem)}
+    also = tuple(cands[n] for n in added_before(spec) if n in cands and n != name)
+    if "refit" not in row or also:
         solver, warm = joint or joint_solver(parts, problem, ipopt)
-        row["refit"] = refit(solver, warm, base, cands[row["parameter"]], row["critical"])
+        row = dict(row, refit=refit(solver, warm, base, cands[name], row["critical"], also))
     f = row["refit"]
     if not f["converged"]:
         raise SolveError(f"IPOPT did not converge fitting {name} ({f['status']} after "
                          f"{f['iterations']} iterations); no fitted file was written. Hint: "
                          "fit it on more logs or a manoeuvre that excites it")
+    moved = {}
+    for other, t in f["together"].items():
+        moved.update(changes(spec, other, t["magnitude"]))
     return {"name": name, "parameter": row["parameter"], **f,
-            "changes": changes(spec, name, f["magnitude"])}
+            "changes": {**moved, **changes(spec, name, f["magnitude"])}}
 
 
 def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,

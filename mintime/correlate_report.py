@@ -121,7 +121,7 @@ def _title(corr: Correlation, text: str) -> str:
 def plot_overlay(corr: Correlation, i: int, path: Path, after=None) -> None:
     """Measured against fitted for every channel over time, failing stretches shaded; with
     ``after`` (the fit with an added effect, ``--add``) its run too, dashed."""
-    log, sf = corr.logs[i], corr.fit.segments[i]
+    sf = corr.fit.segments[i]
     names = list(sf.model)
     sa = after.segments[i] if after is not None else None
     cols = 3
@@ -213,9 +213,15 @@ def fitted_file(corr: Correlation, spec) -> str:
                f"{datetime.now().date().isoformat()}: {a['parameter']} = {a['magnitude']:.6g} "
                f"(95 % {a['ci95'][0]:.4g} .. {a['ci95'][1]:.4g}), chi^2 drop "
                f"{a['chi2_drop']:.1f}, logs: {logs}")
+    again = {t["parameter"]: (f"fitted by mintime correlate --add {other} again on "
+                              f"{datetime.now().date().isoformat()}, together with {a['name']}: "
+                              f"{t['parameter']} = {t['magnitude']:.6g} (95 % {t['ci95'][0]:.4g} "
+                              f".. {t['ci95'][1]:.4g}), logs: {logs}")
+             for other, t in a["together"].items()}
     if synthetic(corr):
         comment += " (SYNTHETIC logs)"
-    return fitted_text(spec, a["changes"], comment)
+        again = {k: v + " (SYNTHETIC logs)" for k, v in again.items()}
+    return fitted_text(spec, a["changes"], comment, again)
 
 
 def write(corr: Correlation, spec, out_dir: Path) -> dict:

@@ -28,6 +28,22 @@ from vehicle.parameters import VehicleSpec
 DEFAULT_CAR = Path(__file__).resolve().parent.parent / "vehicle" / "data" / "default_car.toml"
 
 
+ADDED = re.compile(r"#\s*fitted by mintime correlate --add (\w+)")
+
+
+def added_before(spec: VehicleSpec) -> list[str]:
+    """The effects earlier rounds of ``--add`` fitted into ``spec``'s file (the comments this
+    module writes), each once, in the file's order; [] for the default car or a file never
+    fitted."""
+    if spec.path is None:
+        return []
+    try:
+        text = Path(spec.path).read_text(encoding="utf-8")
+    except OSError:
+        return []
+    return list(dict.fromkeys(ADDED.findall(text)))
+
+
 def _toml_value(value: Any) -> str:
     """A value written as TOML: booleans lower case, floats with full precision."""
     if isinstance(value, bool):
@@ -53,15 +69,17 @@ def _tables(lines: list[str]) -> list[tuple[str, int, int]]:
     return out
 
 
-def set_values(text: str, values: dict[tuple[str, str], Any], comment: str) -> str:
+def set_values(text: str, values: dict[tuple[str, str], Any], comment: str,
+               comments: dict[tuple[str, str], str] | None = None) -> str:
     """``text`` (a TOML file) with each ``(table, key)`` of ``values`` set, a ``# comment``
-    line above each changed or added key."""
+    line above each changed or added key (``comments[(table, key)]`` where given)."""
     lines = text.splitlines()
     for (table, key), value in values.items():
+        comment_k = (comments or {}).get((table, key), comment)
         spans = [t for t in _tables(lines) if t[0] == table]
         new = f"{key} = {_toml_value(value)}"
         if not spans:
-            lines += ["", f"[{table}]", f"# {comment}", new]
+            lines += ["", f"[{table}]", f"# {comment_k}", new]
             continue
         _, start, end = spans[0]
         pat = re.compile(rf"\s*{re.escape(key)}\s*=")
@@ -70,10 +88,10 @@ def set_values(text: str, values: dict[tuple[str, str], Any], comment: str) -> s
             last = end
             while last > start + 1 and not lines[last - 1].strip():
                 last -= 1
-            lines[last:last] = [f"# {comment}", new]
+            lines[last:last] = [f"# {comment_k}", new]
         else:
             tail = re.search(r"\s+#[^\"']*$", lines[hit])
-            lines[hit:hit + 1] = [f"# {comment}", new + (tail.group(0) if tail else "")]
+            lines[hit:hit + 1] = [f"# {comment_k}", new + (tail.group(0) if tail else "")]
     return "\n".join(lines) + "\n"
 
 
@@ -91,8 +109,10 @@ def _paths(spec: VehicleSpec, text: str) -> dict[tuple[str, str], str]:
     return out
 
 
-def fitted_text(spec: VehicleSpec, changes: dict[str, Any], comment: str) -> str:
-    """The text of ``spec``'s vehicle file with ``changes`` (parameter name -> value) set.
+def fitted_text(spec: VehicleSpec, changes: dict[str, Any], comment: str,
+                comments: dict[str, str] | None = None) -> str:
+    """The text of ``spec``'s vehicle file with ``changes`` (parameter name -> value) set, a
+    comment above each (``comments[name]`` where given, else ``comment``).
 
     Raises
     ------
@@ -103,14 +123,20 @@ def fitted_text(spec: VehicleSpec, changes: dict[str, Any], comment: str) -> str
     source = spec.path if spec.path is not None else DEFAULT_CAR
     text = Path(source).read_text(encoding="utf-8")
     where: dict[tuple[str, str], Any] = {}
+    notes: dict[tuple[str, str], str] = {}
     for name, value in changes.items():
         p = spec.params.get(name)
         if p is None:
             raise InputError(f"cannot write {name!r} into the vehicle file: it is not a key of "
                              "the vehicle file")
         where[(p.section, p.table_key)] = value
-    where.update(_paths(spec, text))
-    out = set_values(text, where, comment)
+        if comments and name in comments:
+            notes[(p.section, p.table_key)] = comments[name]
+    for k, path in _paths(spec, text).items():
+        where[k] = path
+        notes[k] = ("path made absolute by mintime correlate --add: this file is written to the "
+                    "results directory")
+    out = set_values(text, where, comment, notes)
     data = tomllib.loads(out)
     for (table, key), value in where.items():
         got = data.get(table, {}).get(key) if table else data.get(key)

@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from mintime.errors import InputError
-from mintime.fitted import fitted_text, set_values
+from mintime.fitted import added_before, fitted_text, set_values
 from vehicle import model as vm
 
 TEXT = """# my car
@@ -58,3 +58,23 @@ def test_a_value_that_is_not_a_key_of_the_file_is_refused():
     spec = vm.load(None)
     with pytest.raises(InputError, match="not a key of the vehicle file"):
         fitted_text(spec, {"no_such_value": 1.0}, "x")
+
+
+def test_earlier_rounds_of_add_are_read_back_from_the_comments(tmp_path):
+    """The effects an earlier ``--add`` fitted, as the comments above their keys name them, each
+    once (in the file's order) (a second round's file carries the first round's comment too); the
+    tyre path made absolute gets a comment of its own, so it names no effect; the shipped car
+    names none."""
+    spec = vm.load(None)
+    one = tmp_path / "one.toml"
+    one.write_text(fitted_text(spec, {"electric_power_limit": 70e3},
+                               "fitted by mintime correlate --add power_limit on a day"))
+    two = tmp_path / "two.toml"
+    two.write_text(fitted_text(vm.load(one), {"motor_inertia": 0.09, "electric_power_limit": 7e4},
+                               "fitted by mintime correlate --add driveline_inertia on a day",
+                               {"electric_power_limit": "fitted by mintime correlate --add "
+                                                        "power_limit again, together with it"}))
+    assert added_before(vm.load(one)) == ["power_limit"]
+    assert added_before(vm.load(two)) == ["driveline_inertia", "power_limit"]   # file order
+    assert "# path made absolute by mintime correlate" in one.read_text()
+    assert added_before(spec) == []

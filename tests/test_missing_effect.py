@@ -247,6 +247,35 @@ def test_two_hidden_effects_are_found_in_two_rounds_of_add(tmp_path, spec):
     assert final.verdict["effect"] is None, final.verdict["text"]
 
 
+def test_two_hidden_effects_in_one_log_are_found_in_two_rounds_of_add(tmp_path, spec):
+    """The CI-sized two rounds (the long test above is the two-manoeuvre proof): the power limit
+    (80 -> 70 kW) and the driveline inertia (motor rotor 0.0383 -> 0.0883 kg m^2) hidden at once
+    in the minimum-time acceleration run (4 s).  Round 1 on the default file names one of them
+    and ``mintime correlate --add`` writes vehicle_fitted.toml; round 2 on that file names the
+    other and adds it; round 3 on the second fitted file names none.  Each added magnitude within
+    15 % of its truth and chi^2/dof after the second round within 1.2 (the noise floor)."""
+    path = str(_synthetic(tmp_path, spec, {"electric_power_limit": 70e3,
+                                            "motor_inertia": 0.0883},
+                          (("acceleration", 31, {}),))[0])
+    truth = {"power_limit": 70e3, "driveline_inertia": 0.0883}
+    opts = cor.Options(candidates=True, separate=False, refit=2)
+    vehicle, found = None, []
+    for k in range(2):
+        car = vm.load(vehicle) if vehicle else spec
+        name = cor.correlate(car, logs.read_log(path), opts).verdict["effect"]
+        assert name in truth and name not in found, name
+        out = tmp_path / f"round{k + 1}"
+        assert main(["correlate", path, *(["--vehicle", vehicle] if vehicle else []),
+                     "--add", name, "--quiet", "--out", str(out)]) == 0
+        added = json.loads((out / "correlate.json").read_text())["added"]
+        assert added["magnitude"] == pytest.approx(truth[name], rel=0.15)
+        found.append(name)
+        vehicle = str(out / "vehicle_fitted.toml")
+    assert added["chi2_per_dof_after"] < 1.2
+    final = cor.correlate(vm.load(vehicle), logs.read_log(path), opts)
+    assert final.verdict["effect"] is None, final.verdict["text"]
+
+
 @pytest.mark.long
 def test_the_ranking_survives_offsets_a_wrong_mass_and_timestamp_jitter(tmp_path, spec):
     """What real data brings, all at once: sensor offsets (a_x +0.1 m/s^2, yaw rate +0.004
