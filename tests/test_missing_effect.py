@@ -296,6 +296,49 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_timestamp_jitter(tmp_path
     assert c.verdict["effect"] == "drag", c.verdict["text"]
 
 
+def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tmp_path, spec):
+    """The CI-sized robustness check (the long test above has a coast-down and a stop): brake
+    balance hidden (front share 0.60 -> 0.55) in the short stop its candidate declares
+    (``shown_by``), logged with sensor offsets (a_x +0.1 m/s^2, yaw rate +0.004 rad/s,
+    steering +0.5 deg), by a car 1.5 % heavier than its file, with 1 ms of timestamp jitter:
+    brake balance still ranks first, and its refit is significant and within 15 % of the
+    truth."""
+    paths = _synthetic(tmp_path, spec, {"brake_balance_front": 0.55},
+                       (("braking", 23, {"speed": 20.0}),),
+                       offsets={"ax": 0.1, "yaw_rate": 0.004,
+                                "steering_wheel_angle": np.radians(0.5)},
+                       mass_error=1.5, jitter=0.001)
+    with pytest.warns(logs.LogWarning, match="sampling is uneven"):
+        pieces = logs.read_log(paths[0])
+    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False, refit=1))
+    top = c.candidates[0]
+    assert top["name"] == "brake_balance", [r["name"] for r in c.candidates[:3]]
+    assert top["refit"]["significant"]
+    assert top["refit"]["magnitude"] == pytest.approx(0.55, rel=0.15)
+
+
+def test_a_car_richer_than_the_model_still_names_the_hidden_effect_ci(tmp_path, spec):
+    """The CI-sized richer car (the long tests below: slower ramp, both extras): tyres with 20 %
+    less cornering stiffness than their .tir (LKY, which no candidate moves) and downforce
+    hidden (cla 3.0 -> 2.2) on the steady circle that shows it quickly (15 m, ramp 1 m/s^2):
+    downforce still ranks first and is refitted within 15 % of the truth (measured 1.886: the
+    softer tyres pull it down), and the remainder no candidate explains is reported as such
+    (chi^2/dof 1.70 after downforce, above the noise band 1 + 3 sqrt(2/dof) = 1.09), not
+    forced onto a second candidate.  (With 10 % less the remainder, 1.06, is inside the band.)"""
+    paths = _synthetic(tmp_path, spec, {"cla": 2.2},
+                       (("steady_circle", 42, {"radius": 15.0, "ramp": 1.0}),),
+                       model_extra={"cornering_stiffness": 0.8})
+    c = cor.correlate(spec, logs.read_log(paths[0]), cor.Options(candidates=True,
+                                                                 separate=False))
+    top = c.candidates[0]
+    assert top["name"] == "downforce", [r["name"] for r in c.candidates[:3]]
+    assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.15)
+    v = c.verdict
+    assert v["effect"] == "downforce", v["text"]
+    assert v["chi2_per_dof_after"] > 1.0 + 3.0 * np.sqrt(2.0 / c.fit.dof)
+    assert v["unexplained"] and "a remainder no candidate explains" in v["text"]
+
+
 @pytest.mark.long
 @pytest.mark.parametrize("extra", [("cornering_stiffness", 0.9), ("tyre_relaxation", None)])
 def test_a_car_richer_than_the_model_still_names_the_hidden_effect(tmp_path, spec, extra):
