@@ -194,7 +194,9 @@ def _add_correlate(sub) -> None:
     cor.add_argument("--add", metavar="EFFECT", default=None,
                      help="fit this candidate effect's magnitude, print the error before and "
                           "after, and write OUT/vehicle_fitted.toml (your file with the fitted "
-                          "value); implies --rank")
+                          "value; effects added to it before are refitted with it); implies "
+                          "--rank, but only this effect is refitted (with --rank also the top "
+                          "ones)")
     cor.add_argument("--own", metavar="EFFECT", action="append", default=[],
                      help="rank also this candidate that adds states to the model (tyre "
                           "relaxation: relaxation_lateral, relaxation_longitudinal), in a build "
@@ -539,7 +541,9 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
                           threshold=args.threshold, min_duration=args.min_duration,
                           sigma=sigma, offsets=not args.no_offsets,
                           candidates=args.rank or args.add is not None or bool(args.own),
-                          add=args.add, own=tuple(args.own))
+                          add=args.add, own=tuple(args.own),
+                          # --add alone refits only that effect; --rank refits the top ones
+                          refit=0 if args.add and not args.rank else cor.REFIT_TOP)
     options.check()
     options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"

@@ -513,13 +513,13 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
         t2 = time.perf_counter()
         corr.timings["rank_s"] = t2 - t1
         joint = refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        if options.add:
+            corr.added = add_effect(spec, parts, problem, res, corr.candidates, options.add,
+                                    ipopt, joint)
         corr.verdict = verdict(corr.candidates, res, options.alpha)
         if corr.verdict.get("look_alikes") and options.separate:
             corr.verdict["separating"] = separate_look_alikes(spec, corr.candidates,
                                                               corr.verdict, options)
-        if options.add:
-            corr.added = add_effect(spec, parts, problem, res, corr.candidates, options.add,
-                                    ipopt, joint)
         corr.timings["refit_s"] = time.perf_counter() - t2
     corr.timings.update(build_s=t_build, solve_s=res.stats["solve_time_s"],
                         total_s=time.perf_counter() - t0)
@@ -669,9 +669,9 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
                          f"candidates: {', '.join(r['name'] for r in rows)}")
     cands = {c.name: c for c in _candidates(problem)}
     also = tuple(cands[n] for n in added_before(spec) if n in cands and n != name)
-    if "refit" not in row or also:
+    if "refit" not in row or also:      # the row keeps it: the verdict is of the added fit
         solver, warm = joint or joint_solver(parts, problem, ipopt)
-        row = dict(row, refit=refit(solver, warm, base, cands[name], row["critical"], also))
+        row["refit"] = refit(solver, warm, base, cands[name], row["critical"], also)
     f = row["refit"]
     if not f["converged"]:
         raise SolveError(f"IPOPT did not converge fitting {name} ({f['status']} after "

@@ -15,6 +15,8 @@ from mintime.cli import main
 from mintime.errors import InputError
 from vehicle import model as vm
 
+XDIST_SPLIT = True   # a parallel run spreads these tests over its workers (tests/conftest.py)
+
 STEER_OFFSET = np.radians(1.0)
 
 

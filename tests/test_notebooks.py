@@ -1,7 +1,7 @@
 """Every notebook in notebooks/ runs from top to bottom without an error (nbclient).
 
-A notebook whose metadata says ``"mintime": {"long": true}`` (minutes on 2 cores: several fits
-with refits) is marked ``long``: it runs with ``pytest -m long`` or ``MINTIME_LONG=1``, as the
+A notebook whose metadata says ``"mintime": {"long": true}`` (minutes on 2 cores) is marked
+``long``: it runs with ``pytest -m long`` or ``MINTIME_LONG=1``, as the
 long tests do, not in the default (CI) run.
 """
 
@@ -11,6 +11,8 @@ from pathlib import Path
 import nbformat
 import pytest
 from nbclient import NotebookClient
+
+XDIST_SPLIT = True   # a parallel run spreads these tests over its workers (tests/conftest.py)
 
 NOTEBOOKS = sorted((Path(__file__).parents[1] / "notebooks").glob("*.ipynb"))
 
