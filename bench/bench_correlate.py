@@ -2,7 +2,8 @@
 
 Usage::
 
-    python bench/bench_correlate.py [--repeat 3] [--quick] [--hidden KEY=VALUE ...] [--out FILE]
+    python bench/bench_correlate.py [--repeat 3] [--quick] [--rank] [--only CASE]
+                                    [--hidden KEY=VALUE ...] [--out FILE]
 
 The logs are synthetic: the default car's minimum-time skid-pad run replayed by the
 time-domain model (:func:`mintime.synth.model_run`, made once; the car of ``--hidden``
@@ -199,6 +200,8 @@ def main() -> None:
                     help="vehicle values of the car that 'drove' the logs (default: the "
                          "default car itself, so the model is right)")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
+    ap.add_argument("--only", default=None, metavar="CASE",
+                    help="run only the cases whose name contains this ('one', 'six', 'cut')")
     ap.add_argument("--rank", action="store_true",
                     help="also rank the candidate effects and refit the top ones (issue 8: the "
                          "ranking must cost less than three base fits)")
@@ -228,6 +231,10 @@ def main() -> None:
             cases["six logs"] = [make_log(run, seed, off, f"skidpad_seed{seed}", Path(tmp))
                                  for seed, off in SIX]
             cases.update({f"cut to {s:g} s": [cut(base, s)] for s in CUTS})
+    if args.only:
+        cases = {k: v for k, v in cases.items() if args.only in k}
+        if not cases:
+            ap.error(f"--only {args.only!r} matches no case")
     for name, logs in cases.items():
         report["cases"][name] = figures(spec, logs, repeat, args.rank)
         print(json.dumps({"case": name, **report["cases"][name]}), flush=True)

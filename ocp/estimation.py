@@ -400,7 +400,7 @@ class EstimationTranscription:
 
     def initial_guess(self) -> np.ndarray:
         """Scaled decision vector from the segments' guesses and the parameter values."""
-        m, pb, d = self.problem.model, self.problem, len(self.tau)
+        m, pb = self.problem.model, self.problem
         v = np.zeros(self.n_var)
         p0 = m.parameter_values()
         for j in range(self.ng):

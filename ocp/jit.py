@@ -17,10 +17,16 @@ exists and matches; otherwise (a library truncated or overwritten in place, a 0-
 file, a run killed between the two renames) it is compiled again and both are replaced.  Loading
 a damaged shared library is not an error Python can catch -- it ends the process with SIGBUS or
 SIGSEGV -- so the check comes before ``dlopen``.
+
+Processes that share the cache (parallel test workers, the local workers of a sweep) compile a
+missing library once: a process takes an exclusive lock on ``KEY.lock`` (``fcntl.flock``, POSIX;
+without it each process compiles for itself, as before) before compiling, and a process that
+finds the lock taken waits for it and then loads what the other one installed.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
@@ -29,6 +35,11 @@ import tempfile
 from pathlib import Path
 
 import casadi as ca
+
+try:
+    import fcntl
+except ImportError:          # Windows: no locks, every process compiles what it lacks
+    fcntl = None
 
 FLAGS = ["-O1", "-fPIC", "-shared"]
 
@@ -106,14 +117,34 @@ def _start(f: ca.Function, tmp: str) -> tuple[subprocess.Popen, Path]:
     return proc, out
 
 
+@contextlib.contextmanager
+def _locked(targets: list[Path]):
+    """Exclusive locks on ``KEY.lock`` of the missing ``targets``, taken in sorted order (two
+    processes needing overlapping sets cannot deadlock) and held while the body runs."""
+    missing = sorted({t for t in targets if not verified(t)})
+    handles = []
+    try:
+        if fcntl is not None and missing:
+            missing[0].parent.mkdir(parents=True, exist_ok=True)
+            for t in missing:
+                fh = open(t.with_suffix(".lock"), "a")
+                handles.append(fh)
+                fcntl.flock(fh, fcntl.LOCK_EX)       # waits while another process compiles it
+        yield
+    finally:
+        for fh in handles:
+            fh.close()                               # closing releases the lock
+
+
 def compiled_all(functions: list[ca.Function]) -> list[ca.Function]:
     """Like :func:`compiled` for several Functions, compiling the missing ones in parallel (one
-    compiler process each: the first solve on a machine waits for the slowest, not the sum)."""
+    compiler process each: the first solve on a machine waits for the slowest, not the sum);
+    a library another process is compiling meanwhile is waited for, not compiled twice."""
     if not enabled():
         return list(functions)
     targets = [cache_dir() / (_key(f) + ".so") for f in functions]
     try:
-        with tempfile.TemporaryDirectory() as tmp:
+        with _locked(targets), tempfile.TemporaryDirectory() as tmp:
             jobs = {i: _start(f, tmp) for i, (f, t) in enumerate(zip(functions, targets))
                     if not verified(t)}
             for i, (proc, out) in jobs.items():

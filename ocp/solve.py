@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import sys
 import time
 from typing import Callable
 
@@ -183,7 +182,7 @@ class Solver:
     def _solution(self, v: np.ndarray, p: np.ndarray, stats: dict, warm: dict) -> Solution:
         tr, m = self.tr, self.tr.problem.model
         b = tr.unscale(v)
-        N, d = tr.grid.n_intervals, len(tr.grid.tau)
+        d = len(tr.grid.tau)
         s = tr.grid.colloc.reshape(-1)
         ch: dict[str, np.ndarray] = {}
         for kind, block in (("states", b["XC"]), ("algebraics", b["ZC"])):

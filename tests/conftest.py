@@ -3,7 +3,8 @@
 Every test is put in the group of its module, so that one worker runs a whole module and
 builds its module-scoped fixtures (built models, solved events) once.  A module that sets
 ``XDIST_SPLIT = True`` (its tests share nothing heavy) is left ungrouped, and its tests are
-spread over the workers one by one.  Without xdist the marks do nothing.
+spread over the workers one by one.  Tests marked ``slow`` are run first.  Without xdist the
+marks do nothing.
 """
 
 import pytest
@@ -14,3 +15,6 @@ def pytest_collection_modifyitems(config, items):
         module = item.module
         if module is not None and not getattr(module, "XDIST_SPLIT", False):
             item.add_marker(pytest.mark.xdist_group(module.__name__))
+    # The slow tests (and with them their modules' groups) first: a worker that picks up a
+    # two-minute test last would keep the run going alone at the end.
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -43,6 +43,14 @@ def runs(spec):
     return _Runs(spec)
 
 
+def _long_only(request) -> None:
+    """Skip a ``long`` test unless asked for (``pytest -m long`` or ``MINTIME_LONG=1``)."""
+    import os
+    if os.environ.get("MINTIME_LONG") != "1" and \
+            "long" not in (request.config.option.markexpr or ""):
+        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
+
+
 def _log(tmp_path, run, seed, offsets=None, name="log"):
     """A synthetic log file written and read back through the log reader."""
     ch = synth.add_sensor_errors(run, np.random.default_rng(seed), True, offsets)
@@ -93,13 +101,15 @@ def test_known_sensor_offsets_are_recovered(tmp_path, spec, runs):
     assert c.stretches == []
 
 
-@pytest.mark.slow
-def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec):
+@pytest.mark.long
+def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec, request):
     """The minimum-time skid-pad logged with roll and pitch gyros, fitted on 50 Hz nodes (the
     README's advice for gyro logs of abrupt manoeuvres): its own run fits to the noise, chi^2/dof
     below the verdict's "unexplained remainder" bound 1 + 3 sqrt(2/dof) (3 standard deviations
     of a chi^2 per degree of freedom; on the default 25 Hz nodes it is 1.09, above it), roll
-    rate within 0.85-1.1 sigma (1.11 on 25 Hz nodes) and no failing stretch."""
+    rate within 0.85-1.1 sigma (1.11 on 25 Hz nodes) and no failing stretch.  Long (a minute
+    on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
+    _long_only(request)
     run = synth.model_run(spec, "skidpad", gyros=True)
     c = cor.correlate(spec, _log(tmp_path, run, seed=3, name="gyros"), cor.Options(mesh_rate=50))
     assert c.mesh["gyros"]["mesh_rate_hz"] == 50.0
@@ -256,11 +266,13 @@ def test_cli_errors(tmp_path, capsys, args, match):
 def test_simulate_out_round_trip(tmp_path, capsys, runs):
     """``mintime simulate --out`` writes the rigid car's replayed run as a log; correlated with
     the same car (noise-free log: the sigmas are the channels' resolutions) its error is tiny
-    compared with sensor noise (error/sigma of the default noise < 0.2 on speed and a_y)."""
+    compared with sensor noise (error/sigma of the default noise < 0.2 on speed and a_y).  The
+    first 8 s of the minimum-time skid-pad's inputs (run-in and the first right lap) keep the
+    two replays (rigid, compliant) and the fit short."""
     inputs = tmp_path / "inputs.csv"
     run = runs["skidpad"]
     lines = ["t [s],delta_sw [rad],throttle [-],f_brake_pedal [N]"]
-    for i in range(0, len(run["time"]), 2):
+    for i in range(0, int(np.searchsorted(run["time"], 8.0)), 2):
         lines.append(f"{run['time'][i]},{run['steering_wheel_angle'][i]},{run['throttle'][i]},"
                      f"{run['brake_pedal_force'][i]}")
     inputs.write_text("\n".join(lines) + "\n")
@@ -292,17 +304,20 @@ def test_hidden_downforce_ranks_first(spec):
 
 @pytest.mark.slow
 def test_hidden_downforce_from_both_example_logs(spec, capsys, tmp_path):
-    """Both shipped logs together (skid-pad and acceleration): ``mintime correlate --rank``
-    prints the ranking with downforce first, its one-step magnitude within 2 % of 2.2 m^2 and
-    its refit within 1 % (the issue asks 15 %; measured 0.3 %), the truth inside the refit's
-    95 % interval widened by 1 % (the interval is the noise's alone: the collocation and the
-    estimated sigmas are not in it), and the verdict names it."""
+    """Both shipped logs together (skid-pad and acceleration): ``mintime correlate --add
+    downforce`` prints the ranking with downforce first, its one-step magnitude within 2 % of
+    2.2 m^2 and its refit within 1 % (the issue asks 15 %; measured 0.3 %), the truth inside the
+    refit's 95 % interval widened by 1 % (the interval is the noise's alone: the collocation and
+    the estimated sigmas are not in it), the verdict names it, and the fitted file holds it.
+    (``--add`` alone refits only that effect: the top three, with ``--rank``, cost a minute
+    more on 2 cores; ``test_hidden_downforce_ranks_first`` checks the ranking's look-alikes.)"""
     import json
     from pathlib import Path
     data = Path(__file__).parents[1] / "notebooks" / "data"
     files = [str(data / "skidpad_synthetic.csv"), str(data / "acceleration_synthetic.csv")]
     out_dir = tmp_path / "o"
-    assert main(["correlate", *files, "--rank", "--quiet", "--out", str(out_dir)]) == 0
+    assert main(["correlate", *files, "--add", "downforce", "--quiet", "--out",
+                 str(out_dir)]) == 0
     out = capsys.readouterr().out
     assert "candidate effects, ranked" in out and "verdict: downforce" in out
     first = [line for line in out.splitlines() if line.strip().startswith("1")][0]
@@ -315,6 +330,8 @@ def test_hidden_downforce_from_both_example_logs(spec, capsys, tmp_path):
     lo, hi = top["refit"]["ci95"]
     assert 0.99 * lo < 2.2 < 1.01 * hi
     assert info["verdict"]["effect"] == "downforce"
+    assert vm.load(out_dir / "vehicle_fitted.toml")["cla"] == pytest.approx(
+        top["refit"]["magnitude"])
 
 
 def test_duplicate_log_names_are_kept_apart(tmp_path, spec, runs):

@@ -1,6 +1,5 @@
 """Hardpoint kinematics inside the vehicle model ([effects] kinematics)."""
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -27,6 +27,7 @@ from vehicle import model as vm
 from vehicle.candidates import catalogue, changes, hidden_value
 
 XDIST_SPLIT = True
+pytestmark = pytest.mark.slow
 CANDIDATES = {c.name: c for c in catalogue()}
 
 

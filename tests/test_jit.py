@@ -86,3 +86,35 @@ def test_empty_cache_variable_is_the_default(monkeypatch, tmp_path):
     assert jit.cache_dir() == tmp_path / ".cache" / "mintime"
     monkeypatch.setenv("MINTIME_CACHE", str(tmp_path / "c"))
     assert jit.cache_dir() == tmp_path / "c"
+
+
+_WORKER = """
+import sys
+import casadi as ca
+import numpy as np
+from ocp import jit
+x = ca.SX.sym("x", 3)
+f = ca.Function("f_lock", [x], [ca.sin(x[0]) * x[1] ** 2 + ca.exp(x[2])])
+g = jit.compiled(f)
+assert g is not f and abs(float(g(np.ones(3))) - float(f(np.ones(3)))) < 1e-14
+"""
+
+
+@pytest.mark.skipif(not jit.enabled() or jit.fcntl is None, reason="no C compiler or no flock")
+def test_processes_sharing_the_cache_compile_a_library_once(tmp_path):
+    """Three processes started together, each needing the same missing library: the compiler
+    runs once (a wrapper counts its calls; it sleeps 1 s, so all three are waiting on the
+    lock before it finishes), and every process gets the compiled Function."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    count = tmp_path / "calls"
+    cc = tmp_path / "cc.sh"
+    cc.write_text(f"#!/bin/sh\necho x >> {count}\nsleep 1\nexec {shutil.which(jit._compiler())} "
+                  '"$@"\n')
+    cc.chmod(0o755)
+    env = dict(os.environ, MINTIME_CACHE=str(tmp_path / "cache"), CC=str(cc), MINTIME_JIT="1")
+    procs = [subprocess.Popen([sys.executable, "-c", _WORKER], env=env) for _ in range(3)]
+    assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
+    assert count.read_text().count("x") == 1

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from mintime.errors import InputError
-from vehicle.kinematics import (CornerGeometry, KinematicFit, default_corners, front_view,
+from vehicle.kinematics import (CornerGeometry, KinematicFit, default_corners,
                                 side_view, solve_pose, spin_axis_from, summary)
 
 TRAVEL, RACK = 0.03, 0.04          # m: the fit's default range

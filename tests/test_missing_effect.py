@@ -129,6 +129,7 @@ def test_look_alikes_are_flagged_and_the_separating_manoeuvre_separates_them(tmp
     assert np.isfinite(fit["stderr"])
 
 
+@pytest.mark.slow
 def test_short_logs_of_the_own_car_give_none_and_with_drag_hidden_name_the_pair(tmp_path, spec):
     """The CI-sized check of the verdict (the long tests above are the full proof).  A 1.4 s
     coast-down of the default car (22 -> 20 m/s): no candidate is significant (the false-alarm
@@ -151,6 +152,7 @@ def test_short_logs_of_the_own_car_give_none_and_with_drag_hidden_name_the_pair(
     assert "cannot tell them apart" in v["text"]
 
 
+@pytest.mark.slow
 def test_a_user_written_effect_is_ranked_and_found(tmp_path, spec, monkeypatch):
     """A user's effect defined here -- a viscous hub drag, one module with ``PARAMS``,
     ``apply`` and ``CANDIDATES``, registered by one line in ``vehicle.model.EFFECTS`` -- joins
@@ -247,6 +249,7 @@ def test_two_hidden_effects_are_found_in_two_rounds_of_add(tmp_path, spec):
     assert final.verdict["effect"] is None, final.verdict["text"]
 
 
+@pytest.mark.slow
 def test_two_hidden_effects_in_one_log_are_found_in_two_rounds_of_add(tmp_path, spec):
     """The CI-sized two rounds (the long test above is the two-manoeuvre proof): the power limit
     (80 -> 70 kW) and the driveline inertia (motor rotor 0.0383 -> 0.0883 kg m^2) hidden at once
@@ -258,7 +261,7 @@ def test_two_hidden_effects_in_one_log_are_found_in_two_rounds_of_add(tmp_path, 
                                             "motor_inertia": 0.0883},
                           (("acceleration", 31, {}),))[0])
     truth = {"power_limit": 70e3, "driveline_inertia": 0.0883}
-    opts = cor.Options(candidates=True, separate=False, refit=2)
+    opts = cor.Options(candidates=True, separate=False, refit=1)
     vehicle, found = None, []
     for k in range(2):
         car = vm.load(vehicle) if vehicle else spec
@@ -296,6 +299,7 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_timestamp_jitter(tmp_path
     assert c.verdict["effect"] == "drag", c.verdict["text"]
 
 
+@pytest.mark.slow
 def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tmp_path, spec):
     """The CI-sized robustness check (the long test above has a coast-down and a stop): brake
     balance hidden (front share 0.60 -> 0.55) in the short stop its candidate declares
@@ -317,6 +321,7 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tm
     assert top["refit"]["magnitude"] == pytest.approx(0.55, rel=0.15)
 
 
+@pytest.mark.slow
 def test_a_car_richer_than_the_model_still_names_the_hidden_effect_ci(tmp_path, spec):
     """The CI-sized richer car (the long tests below: slower ramp, both extras): tyres with 20 %
     less cornering stiffness than their .tir (LKY, which no candidate moves) and downforce

@@ -21,8 +21,8 @@ def _long(path: Path) -> bool:
     return bool(nbformat.read(path, as_version=4).metadata.get("mintime", {}).get("long"))
 
 
-PARAMS = [pytest.param(p, id=p.name, marks=[pytest.mark.long] if _long(p) else [])
-          for p in NOTEBOOKS]
+PARAMS = [pytest.param(p, id=p.name, marks=[pytest.mark.slow] +
+                       ([pytest.mark.long] if _long(p) else [])) for p in NOTEBOOKS]
 
 
 @pytest.mark.parametrize("path", PARAMS)
