@@ -321,6 +321,20 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tm
     assert top["refit"]["magnitude"] == pytest.approx(0.55, rel=0.15)
 
 
+def _downforce_on_a_richer_car(tmp_path, spec, run: tuple, extra: dict):
+    """Downforce hidden (cla 3.0 -> 2.2) in the log of ``run`` driven by a car with the model
+    extras ``extra``, correlated with the default file: downforce ranks first, is refitted
+    within 15 % of the truth and the verdict names it; returns the correlation."""
+    paths = _synthetic(tmp_path, spec, {"cla": 2.2}, (run,), model_extra=extra)
+    c = cor.correlate(spec, logs.read_log(paths[0]), cor.Options(candidates=True,
+                                                                 separate=False))
+    top = c.candidates[0]
+    assert top["name"] == "downforce", [r["name"] for r in c.candidates[:3]]
+    assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.15)
+    assert c.verdict["effect"] == "downforce", c.verdict["text"]
+    return c
+
+
 @pytest.mark.slow
 def test_a_car_richer_than_the_model_still_names_the_hidden_effect_ci(tmp_path, spec):
     """The CI-sized richer car (the long tests below: slower ramp, both extras): tyres with 20 %
@@ -330,16 +344,10 @@ def test_a_car_richer_than_the_model_still_names_the_hidden_effect_ci(tmp_path, 
     softer tyres pull it down), and the remainder no candidate explains is reported as such
     (chi^2/dof 1.70 after downforce, above the noise band 1 + 3 sqrt(2/dof) = 1.09), not
     forced onto a second candidate.  (With 10 % less the remainder, 1.06, is inside the band.)"""
-    paths = _synthetic(tmp_path, spec, {"cla": 2.2},
-                       (("steady_circle", 42, {"radius": 15.0, "ramp": 1.0}),),
-                       model_extra={"cornering_stiffness": 0.8})
-    c = cor.correlate(spec, logs.read_log(paths[0]), cor.Options(candidates=True,
-                                                                 separate=False))
-    top = c.candidates[0]
-    assert top["name"] == "downforce", [r["name"] for r in c.candidates[:3]]
-    assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.15)
+    c = _downforce_on_a_richer_car(tmp_path, spec, ("steady_circle", 42,
+                                                    {"radius": 15.0, "ramp": 1.0}),
+                                   {"cornering_stiffness": 0.8})
     v = c.verdict
-    assert v["effect"] == "downforce", v["text"]
     assert v["chi2_per_dof_after"] > 1.0 + 3.0 * np.sqrt(2.0 / c.fit.dof)
     assert v["unexplained"] and "a remainder no candidate explains" in v["text"]
 
@@ -354,16 +362,10 @@ def test_a_car_richer_than_the_model_still_names_the_hidden_effect(tmp_path, spe
     candidate explains is reported as an unexplained remainder when chi^2/dof stays above the
     noise's band after it (``verdict['unexplained']``), not forced onto a second candidate."""
     name, value = extra
-    paths = _synthetic(tmp_path, spec, {"cla": 2.2},
-                       (("steady_circle", 41, {"radius": 15.0, "ramp": 0.6}),),
-                       model_extra={name: value})
-    c = cor.correlate(spec, logs.read_log(paths[0]), cor.Options(candidates=True,
-                                                                 separate=False))
-    top = c.candidates[0]
-    assert top["name"] == "downforce", [r["name"] for r in c.candidates[:3]]
-    assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.15)
+    c = _downforce_on_a_richer_car(tmp_path, spec, ("steady_circle", 41,
+                                                    {"radius": 15.0, "ramp": 0.6}),
+                                   {name: value})
     v = c.verdict
-    assert v["effect"] == "downforce", v["text"]
     dof = c.fit.dof
     if v["chi2_per_dof_after"] > 1.0 + 3.0 * np.sqrt(2.0 / dof):
         assert v["unexplained"] and "a remainder no candidate explains" in v["text"]
