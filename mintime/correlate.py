@@ -591,6 +591,12 @@ def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
     return solver, merged_warm(parts)
 
 
+def _estimate(res: FitResult, name: str) -> dict:
+    """A fitted value with its standard error and 95 % interval (1.96 standard errors)."""
+    value, se = res.estimates[name], res.stderr(name)
+    return {"magnitude": value, "stderr": se, "ci95": [value - 1.96 * se, value + 1.96 * se]}
+
+
 def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
           critical: float, also: tuple = ()) -> dict:
     """Fit ``candidate``'s magnitude (free over its realistic range ``lo..hi``), everything
@@ -609,13 +615,13 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
     if not res.stats["success"]:
         return {"converged": False, "status": res.stats["status"],
                 "iterations": res.stats["iterations"]}
-    value, se = res.estimates[p], res.stderr(p)
+    est = _estimate(res, p)
+    value = est["magnitude"]
     span = candidate.hi - candidate.lo
     on_limit = min(value - candidate.lo, candidate.hi - value) < 1e-3 * span
     before, after = channel_metrics(base), channel_metrics(res)
     drop = base.chi2 - res.chi2
-    return {"converged": True, "magnitude": value, "stderr": se,
-            "ci95": [value - 1.96 * se, value + 1.96 * se], "chi2_drop": drop,
+    return {"converged": True, **est, "chi2_drop": drop,
             "chi2_per_dof_after": res.chi2 / max(res.dof, 1.0), "on_limit": bool(on_limit),
             "significant": bool(drop > critical and not on_limit),
             "nrmse_before": {c: m["nrmse"] for c, m in before.items()},
@@ -623,11 +629,8 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
             "rms_over_sigma_after": {c: after[c]["rms_over_sigma"] for c in before
                                      if c in after},
             "iterations": res.stats["iterations"], "solve_s": res.stats["solve_time_s"],
-            "together": {c.name: {"parameter": c.parameter, "magnitude": res.estimates[c.parameter],
-                                  "stderr": res.stderr(c.parameter),
-                                  "ci95": [res.estimates[c.parameter] - 1.96 * res.stderr(
-                                      c.parameter), res.estimates[c.parameter] + 1.96 *
-                                      res.stderr(c.parameter)]} for c in also},
+            "together": {c.name: {"parameter": c.parameter, **_estimate(res, c.parameter)}
+                         for c in also},
             "_fit": res}
 
 
