@@ -5,7 +5,12 @@ builds its module-scoped fixtures (built models, solved events) once.  A module 
 ``XDIST_SPLIT = True`` (its tests share nothing heavy) is left ungrouped, and its tests are
 spread over the workers one by one.  Tests marked ``slow`` are run first.  Without xdist the
 marks do nothing.
+
+Tests marked ``long`` (minutes each) are skipped unless asked for: ``pytest -m long`` or
+``MINTIME_LONG=1``.
 """
+
+import os
 
 import pytest
 
@@ -18,3 +23,11 @@ def pytest_collection_modifyitems(config, items):
     # The slow tests (and with them their modules' groups) first: a worker that picks up a
     # two-minute test last would keep the run going alone at the end.
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+@pytest.fixture(autouse=True)
+def _long_only_when_asked(request):
+    """Skip a ``long`` test unless ``-m`` names ``long`` or ``MINTIME_LONG=1``."""
+    if request.node.get_closest_marker("long") and os.environ.get("MINTIME_LONG") != "1" \
+            and "long" not in (request.config.option.markexpr or ""):
+        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")

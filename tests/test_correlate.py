@@ -43,14 +43,6 @@ def runs(spec):
     return _Runs(spec)
 
 
-def _long_only(request) -> None:
-    """Skip a ``long`` test unless asked for (``pytest -m long`` or ``MINTIME_LONG=1``)."""
-    import os
-    if os.environ.get("MINTIME_LONG") != "1" and \
-            "long" not in (request.config.option.markexpr or ""):
-        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
-
-
 def _log(tmp_path, run, seed, offsets=None, name="log"):
     """A synthetic log file written and read back through the log reader."""
     ch = synth.add_sensor_errors(run, np.random.default_rng(seed), True, offsets)
@@ -102,14 +94,13 @@ def test_known_sensor_offsets_are_recovered(tmp_path, spec, runs):
 
 
 @pytest.mark.long
-def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec, request):
+def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec):
     """The minimum-time skid-pad logged with roll and pitch gyros, fitted on 50 Hz nodes (the
     README's advice for gyro logs of abrupt manoeuvres): its own run fits to the noise, chi^2/dof
     below the verdict's "unexplained remainder" bound 1 + 3 sqrt(2/dof) (3 standard deviations
     of a chi^2 per degree of freedom; on the default 25 Hz nodes it is 1.09, above it), roll
     rate within 0.85-1.1 sigma (1.11 on 25 Hz nodes) and no failing stretch.  Long (a minute
     on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
-    _long_only(request)
     run = synth.model_run(spec, "skidpad", gyros=True)
     c = cor.correlate(spec, _log(tmp_path, run, seed=3, name="gyros"), cor.Options(mesh_rate=50))
     assert c.mesh["gyros"]["mesh_rate_hz"] == 50.0

@@ -13,7 +13,6 @@ full catalogue on six logs is ``bench/hidden_effects.py``.
 """
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -24,21 +23,11 @@ from mintime.cli import main
 from vehicle import model as vm
 
 TRUE_CRR = 0.015           # realistic rolling-resistance coefficient (candidate's 'realistic')
-LONG = os.environ.get("MINTIME_LONG") == "1"
 
 
 @pytest.fixture(scope="module")
 def spec():
     return vm.load(None)
-
-
-@pytest.fixture(autouse=True)
-def _long_only_when_asked(request):
-    """Tests marked ``long`` (minutes on 2 cores: several fits with refits) run with
-    ``pytest -m long`` or ``MINTIME_LONG=1``, not in the default (CI) run."""
-    if request.node.get_closest_marker("long") and not LONG and \
-            "long" not in (request.config.option.markexpr or ""):
-        pytest.skip("a long run: select it with -m long or MINTIME_LONG=1")
 
 
 def _log_file(tmp_path, spec, manoeuvre, overrides, seed, name=None, **params):

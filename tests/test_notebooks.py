@@ -5,7 +5,6 @@ A notebook whose metadata says ``"mintime": {"long": true}`` (minutes on 2 cores
 long tests do, not in the default (CI) run.
 """
 
-import os
 from pathlib import Path
 
 import nbformat
@@ -26,11 +25,8 @@ PARAMS = [pytest.param(p, id=p.name, marks=[pytest.mark.slow] +
 
 
 @pytest.mark.parametrize("path", PARAMS)
-def test_notebook_runs(path, request):
+def test_notebook_runs(path):
     """Execute the notebook in a fresh kernel; any cell error fails the test."""
-    if request.node.get_closest_marker("long") and os.environ.get("MINTIME_LONG") != "1" \
-            and "long" not in (request.config.option.markexpr or ""):
-        pytest.skip("a long notebook: run it with -m long or MINTIME_LONG=1")
     nb = nbformat.read(path, as_version=4)
     NotebookClient(nb, timeout=1200, kernel_name="python3",
                    resources={"metadata": {"path": str(path.parent)}}).execute()
