@@ -145,3 +145,30 @@ def test_vehicle_file_hardpoints_checked_either_way(tmp_path, kinematics):
     with pytest.raises(InputError, match=r"car\.toml': \[hardpoints\.front\] is no valid double "
                                          r"wishbone: upper_outer \(z = -0\.2 m\) is not above"):
         load(tmp_path / "car.toml")
+
+
+def test_corner_check_remembered_only_when_passed(monkeypatch):
+    """A copy of the car with a non-geometric value changed (a sweep case) does not check the
+    corners over the whole travel again; changed hardpoints are checked, and a bad corner is
+    refused every time it is given (the memo holds only corners that passed)."""
+    from vehicle import kinematics
+    calls = []
+    real = kinematics.check_corner
+    monkeypatch.setattr(geometry, "check_corner", lambda *a, **k: (calls.append(a[1]),
+                                                                  real(*a, **k)))
+    car = load()
+    geometry._PASSED.clear()
+    calls.clear()
+    car.with_values(arb_front=12000.0)
+    assert len(calls) == 2                        # both axles, once
+    car.with_values(arb_front=15000.0, cla=3.0)
+    assert len(calls) == 2
+    moved = list(car["hp_front_upper_outer"])
+    moved[2] += 0.005
+    car.with_values(hp_front_upper_outer=moved)
+    assert len(calls) == 3                        # the front, whose points moved
+    moved[2] = -0.2
+    for _ in range(2):
+        with pytest.raises(InputError, match=r"upper_outer \(z = -0\.2 m\) is not above"):
+            car.with_values(hp_front_upper_outer=moved)
+    assert len(calls) == 5

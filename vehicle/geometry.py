@@ -21,7 +21,8 @@ design spin axis, so they are part of the fits.
 from __future__ import annotations
 
 from vehicle.context import Context
-from vehicle.kinematics import KinematicFit, check_corner, corner_from_values, kinematic_paths
+from vehicle.kinematics import (HARDPOINTS, KinematicFit, check_corner, corner_from_values,
+                                kinematic_paths)
 
 NAME = "kinematics"
 OPTIONAL = True
@@ -33,17 +34,43 @@ TRAVEL_MAX = 0.04   # m, fitted wheel travel either way
 RACK_MAX = 0.045    # m, fitted rack travel either way (the default rack reaches 0.040 m)
 
 
+_PASSED: dict[tuple, dict | None] = {}   # corner inputs that passed -> their paths (if asked)
+_PASSED_MAX = 64
+
+
+def _corner_inputs(values: dict, axle: str) -> tuple:
+    """Everything :func:`vehicle.kinematics.corner_from_values` reads, as a hashable key."""
+    return (axle, values.get("tyre_radius"), values[f"camber_{axle}"], values[f"toe_{axle}"],
+            tuple(tuple(float(c) for c in values[f"hp_{axle}_{pt}"]) for pt in HARDPOINTS))
+
+
+def _checked_corner(values: dict, axle: str, where: str, paths: bool) -> dict | None:
+    """:func:`vehicle.kinematics.check_corner` of one axle, and its kinematic paths if
+    ``paths``; remembered for corners that passed, so that a copy of the car with another
+    spring or aero value (a sweep case, a fit's candidate) is not checked over the whole
+    travel again.  A corner that fails is checked (and its message raised) every time."""
+    key = _corner_inputs(values, axle)
+    if key not in _PASSED:
+        check_corner(corner_from_values(values, axle), f"{where}: [hardpoints.{axle}]",
+                     TRAVEL_MAX, RACK_MAX if axle == "front" else 0.0)
+        if len(_PASSED) >= _PASSED_MAX:
+            _PASSED.pop(next(iter(_PASSED)))
+        _PASSED[key] = None
+    if paths and _PASSED[key] is None:
+        _PASSED[key] = kinematic_paths(corner_from_values(values, axle))
+    return _PASSED[key]
+
+
 def check(values: dict, where: str) -> None:
     """Check the hardpoints of both axles (:func:`vehicle.kinematics.check_corner`, whether
     kinematics is on or not: compliance uses them too); with kinematics on, replace the roll
     centres and instant-centre angles by those of the hardpoints."""
     for axle in ("front", "rear"):
-        check_corner(corner_from_values(values, axle), f"{where}: [hardpoints.{axle}]",
-                     TRAVEL_MAX, RACK_MAX if axle == "front" else 0.0)
+        _checked_corner(values, axle, where, paths=False)
     if not values.get(NAME):
         return
     for axle in ("front", "rear"):
-        paths = kinematic_paths(corner_from_values(values, axle))
+        paths = _checked_corner(values, axle, where, paths=True)
         values[f"roll_centre_{axle}"] = paths["roll_centre_height_path"]
         values[f"ic_angle_{axle}"] = paths["ic_angle_path"]
         if axle == "rear":
