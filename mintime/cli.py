@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                        help="elastic suspension links and steering shaft ([effects] compliance)")
     solve.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
                        help=UNTIMED_HELP)
+    solve.add_argument("--solver", choices=tuple(runner.SOLVERS), default="ipopt",
+                       help="NLP solver (default ipopt; fatrop: the structure-exploiting "
+                            "interior-point solver of CasADi, slower on these problems, see "
+                            "the README)")
     comp = sub.add_parser("compare", help="solve rigid and compliant and compare them",
                           description="Solve the event with rigid and with compliant suspension "
                                       "links and steering, and compare (seed thesis Table 2).")
@@ -278,7 +282,8 @@ def format_table(result: RunResult, out_dir: Path, info: dict) -> str:
                          f"again from the faster lap's mirror image, {kept})", 2))
     rows += [
         ("build time (model, NLP, compiled code)", f"{info['build_time_s']:.1f} s", 2),
-        ("solve time (IPOPT)", f"{info['solve_time_s']:.1f} s", 2),
+        (f"solve time ({runner.SOLVERS[info.get('solver', 'ipopt')]})",
+         f"{info['solve_time_s']:.1f} s", 2),
         ("total time", f"{info['total_time_s']:.1f} s", 2),
         ("results", f"{out_dir}/", 2),
     ]
@@ -307,7 +312,8 @@ def cmd_solve(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     with report.out_lock(out_dir):   # a second run into the same --out is refused
         try:
             result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
-                                untimed_weight=args.untimed_weight)
+                                untimed_weight=args.untimed_weight, max_time=args.max_time,
+                                solver=args.solver)
         except SolveError as exc:
             raise SolveError(f"{exc}{_previous_note(out_dir)}") from None
         info = report.write_results(result, out_dir)
@@ -363,7 +369,7 @@ def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int
     print_warnings(spec, stderr)
     with report.out_lock(args.out) if args.out is not None else contextlib.nullcontext():
         results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr,
-                                     args.untimed_weight)
+                                     args.untimed_weight, max_time=args.max_time)
         info = compare.write(results, args.out) if args.out is not None else \
             compare.comparison(results)
     print(format_comparison(info), file=stdout)

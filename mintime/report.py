@@ -159,6 +159,7 @@ def summary(result: RunResult) -> dict:
         "max_lateral_accel_g": float(np.max(np.abs(_accel_g(sol, "a_y")))),
         "max_longitudinal_accel_g": float(np.max(np.abs(_accel_g(sol, "a_x")))),
         "max_speed_kmh": float(np.max(_speed(sol)) * 3.6),
+        "solver": sol.stats.get("solver", "ipopt"),
         "solver_status": sol.stats["status"],
         "iterations": int(sol.stats["iterations"]),
         "solve_time_s": float(result.timings.get("solve_s", sol.stats["solve_time_s"])),

@@ -263,6 +263,9 @@ def _mirror_check(event: Event, problem: Problem, solver: Solver, sol: Solution)
 # (FSG at 260 intervals: 237 s at load 12); past 10 minutes a solve is not worth waiting for.
 MAX_TIME_S = 600.0
 
+# The NLP solvers of --solver and their names in messages (ocp.solve.Solver).
+SOLVERS = {"ipopt": "IPOPT", "fatrop": "fatrop"}
+
 # IPOPT statuses after which the fallback strategy is not tried: out of time, or stopped.
 NO_RETRY = ("Maximum_WallTime_Exceeded", "Maximum_CpuTime_Exceeded", "User_Requested_Stop")
 
@@ -299,19 +302,27 @@ def _failure_hint(sol: Solution, max_time: float) -> str:
 def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=None,
         ipopt: dict | None = None, start: Solution | None = None,
         untimed_weight: float = 1.0, max_time: float = MAX_TIME_S,
-        fallback: bool = True) -> RunResult:
+        fallback: bool = True, solver: str = "ipopt") -> RunResult:
     """Solve ``event`` for ``spec``; raise :class:`SolveError` if IPOPT did not converge.
 
     ``start``: an earlier solution of the same event to start from (e.g. the rigid car's for the
     compliant one); the barrier then starts small (``mu_init`` 1e-4), as the guess is close.
     ``untimed_weight``: see :func:`make_problem`.  ``max_time``: wall-clock limit of each IPOPT
     solve [s].  ``fallback``: after a first attempt that does not converge, solve again with
-    :data:`ocp.solve.FALLBACK_IPOPT` (recorded in ``solution.stats['fallback']``).
+    :data:`ocp.solve.FALLBACK_IPOPT` (recorded in ``solution.stats['fallback']``; IPOPT only).
+    ``solver``: ``'ipopt'`` or ``'fatrop'`` (:mod:`ocp.fatrop`; ``max_time`` does not apply).
     ``timings``: ``build_s`` everything before IPOPT starts (model, transcription, compiling or
     loading the derivatives), ``solve_s`` IPOPT, ``total_s`` the whole call.
     """
     if not max_time > 0:
         raise InputError(f"--max-time {max_time!r} must be a positive number of seconds")
+    if solver not in SOLVERS:
+        raise InputError(f"--solver {solver!r} is unknown; give one of {', '.join(SOLVERS)}")
+    if solver == "fatrop" and event.start == "periodic":
+        raise InputError(f"--solver fatrop solves open events (skid-pad, acceleration); "
+                         f"{event.name!r} is a closed lap, whose end is tied to its start, "
+                         "which fatrop's stage recursion cannot hold: use --solver ipopt "
+                         "(the default)")
     t0 = time.perf_counter()
     n = intervals or default_intervals(event)
     model = build_spatial(spec)
@@ -320,23 +331,25 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     if start is not None:
         problem.guess = guess_from(start)
         ipopt = {"mu_init": 1e-4, **ipopt}
-    solver = Solver(Transcription(problem), ipopt, progress)
+    nlp = Solver(Transcription(problem), ipopt, progress, solver=solver)
     build_s = time.perf_counter() - t0
-    sol = solver.solve()
-    if not sol.stats["success"] and fallback and sol.stats["status"] not in NO_RETRY:
+    sol = nlp.solve()
+    if not sol.stats["success"] and fallback and solver == "ipopt" and \
+            sol.stats["status"] not in NO_RETRY:
         if progress is not None:
             progress.write(f"  IPOPT: {sol.stats['status']} after {sol.stats['iterations']} "
                            "iterations; solving again with the adaptive barrier "
                            "(mu_strategy adaptive)\n")
-        sol = _fallback(solver, sol)
+        sol = _fallback(nlp, sol)
         build_s += sol.stats["fallback"]["build_time_s"]
     if sol.stats["success"] and event.mirror is not None:
-        sol = _mirror_check(event, problem, solver, sol)
+        sol = _mirror_check(event, problem, nlp, sol)
     if not sol.stats["success"]:
         raise SolveError(
-            f"IPOPT did not converge on {event.name!r}: {sol.stats['status']} after "
+            f"{SOLVERS[solver]} did not converge on {event.name!r}: {sol.stats['status']} after "
             f"{sol.stats['iterations']} iterations. No result was written. Hint: "
             f"{_failure_hint(sol, max_time)}.")
+    sol.stats["solver"] = solver
     laps = lap_times(event, sol)
     timings = {"build_s": build_s, "solve_s": sol.stats["solve_time_s"],
                "total_s": time.perf_counter() - t0}

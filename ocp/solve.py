@@ -1,4 +1,5 @@
-"""Solving a transcription with IPOPT (MUMPS, exact Hessian of the expanded SX graph)."""
+"""Solving a transcription with IPOPT (MUMPS, exact Hessian assembled interval by interval), or
+with fatrop on the same NLP in stage order (:mod:`ocp.fatrop`)."""
 
 from __future__ import annotations
 
@@ -135,14 +136,28 @@ class Solver:
         IPOPT options overriding :data:`DEFAULT_IPOPT`.
     progress : file-like or None
         Stream for a one-line progress display (``sys.stderr``), or None for silence.
+    solver : {'ipopt', 'fatrop'}
+        The NLP solver: IPOPT with the compiled per-interval derivatives, or fatrop
+        (:class:`ocp.fatrop.StageNLP`: stage order, CasADi's own derivatives of the expanded
+        NLP; no progress display, no warm start of the multipliers).
     """
 
     def __init__(self, tr: Transcription, ipopt: dict | None = None, progress=None,
-                 derivatives: dict | None = None):
+                 derivatives: dict | None = None, solver: str = "ipopt"):
         t0 = time.perf_counter()
         limit_threads()
-        self.tr = tr
+        self.tr, self.solver_name = tr, solver
         self.ipopt = {**DEFAULT_IPOPT, **(ipopt or {})}
+        self.progress_stream = progress
+        self._out = self._output_function()
+        if solver == "fatrop":
+            from ocp.fatrop import StageNLP
+            self.derivatives, self._progress = derivatives, None
+            self.nlp = StageNLP(tr, self.ipopt)
+            self.build_time_s = time.perf_counter() - t0
+            return
+        if solver != "ipopt":
+            raise ValueError(f"solver {solver!r}: give 'ipopt' or 'fatrop'")
         self.derivatives = derivatives or structured_derivatives(tr, tr.interval)
         opts = {"ipopt": self.ipopt, "print_time": False, "calc_lam_p": False,
                 **self.derivatives}
@@ -150,16 +165,15 @@ class Solver:
         if progress is not None:
             self._progress = _Progress(tr.V.numel(), tr.g.numel(), tr.P.numel(), progress)
             opts["iteration_callback"] = self._progress
-        self.progress_stream = progress
         nlp = {"x": tr.V, "p": tr.P, "f": tr.f, "g": tr.g}
         self.nlp = ca.nlpsol("mintime", "ipopt", nlp, opts)
         self.build_time_s = time.perf_counter() - t0   # derivatives (compile/load) and nlpsol
-        self._out = self._output_function()
 
     def with_options(self, ipopt: dict) -> "Solver":
         """A solver of the same transcription with IPOPT options ``ipopt`` changed (the
         derivative Functions, compiled or loaded already, are shared)."""
-        return Solver(self.tr, {**self.ipopt, **ipopt}, self.progress_stream, self.derivatives)
+        return Solver(self.tr, {**self.ipopt, **ipopt}, self.progress_stream, self.derivatives,
+                      self.solver_name)
 
     def _output_function(self) -> Callable:
         m = self.tr.problem.model

@@ -262,7 +262,8 @@ def test_plots_exist(solved):
 def test_progress_goes_to_stderr_unless_quiet(capsys, monkeypatch, solved, tmp_path):
     seen = []
 
-    def fake(event, spec, intervals=None, progress=None, ipopt=None, untimed_weight=1.0):
+    def fake(event, spec, intervals=None, progress=None, ipopt=None, untimed_weight=1.0,
+             **options):
         seen.append((intervals, progress))
         return solved["result"]
     monkeypatch.setattr(mintime.run, "run", fake)
