@@ -5,7 +5,10 @@ of the whole process, per BLAS/OpenMP thread count.
 Usage::
 
     python bench/bench_solve.py [--cases skidpad,compliant,acceleration,fsg] [--repeats 3]
-                                [--threads 1,2] [--out bench/solve.json]
+                                [--threads 1,2] [--solvers ipopt,fatrop] [--out bench/solve.json]
+
+``--solvers ipopt,fatrop`` solves each case with both NLP solvers (``mintime solve --solver``);
+fatrop takes open events only, so FSG (a closed lap) is IPOPT's alone.
 
 Every run is a fresh process (``--child``), so its CPU time (``resource.getrusage`` of the
 child: user and system seconds, threads included) is the solve's alone; the thread count is set
@@ -52,11 +55,17 @@ def child(case: str) -> None:
     spec = load()
     log = os.environ.get("BENCH_IPOPT_LOG")
     options = {"ipopt": {"output_file": log, "file_print_level": 5}} if log else {}
-    if compliant:
-        from mintime.compare import solve_both
-        r = solve_both(get_event(name), spec, **options)["compliant"]
-    else:
-        r = run(get_event(name), spec, **options)
+    options["solver"] = os.environ.get("BENCH_SOLVER", "ipopt")
+    from mintime.errors import SolveError
+    try:
+        if compliant:
+            from mintime.compare import solve_both
+            r = solve_both(get_event(name), spec, **options)["compliant"]
+        else:
+            r = run(get_event(name), spec, **options)
+    except SolveError as exc:                    # a failed case is a figure too
+        print(json.dumps({"failed": str(exc).split(". No result")[0]}))
+        return
     st = r.solution.stats
     extra = {}
     if log:
@@ -68,10 +77,11 @@ def child(case: str) -> None:
                       "time_s": r.elapsed_time, "fallback": "fallback" in st}))
 
 
-def measure(case: str, threads: int, log: Path | None = None) -> dict:
+def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipopt") -> dict:
     """One child run: its JSON plus wall, user and system CPU seconds (``log``: write IPOPT's
     iteration log there and count the inertia corrections)."""
-    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads))
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads),
+               BENCH_SOLVER=solver)
     if log is not None:
         env["BENCH_IPOPT_LOG"] = str(log)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -81,6 +91,8 @@ def measure(case: str, threads: int, log: Path | None = None) -> dict:
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     row = json.loads(done.stdout.strip().splitlines()[-1])
+    if "failed" in row:
+        raise RuntimeError(row["failed"])
     row.update(wall_s=wall, user_s=after.ru_utime - before.ru_utime,
                sys_s=after.ru_stime - before.ru_stime)
     return row
@@ -91,6 +103,7 @@ def main() -> int:
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--threads", default="1")
+    ap.add_argument("--solvers", default="ipopt", help="comma-separated: ipopt, fatrop")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--inertia", action="store_true",
                     help="also count IPOPT's inertia corrections (one extra run per case)")
@@ -102,8 +115,8 @@ def main() -> int:
     cases, threads = a.cases.split(","), [int(t) for t in a.threads.split(",")]
     table = []
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (upper bounds)")
-    print(f"{'case':<13}{'thr':>4}{'N':>5}{'iter':>6}{'build s':>9}{'IPOPT s':>9}{'total s':>9}"
-          f"{'wall s':>8}{'user s':>8}{'sys s':>7}  time [s]")
+    print(f"{'case':<13}{'solver':>7}{'thr':>4}{'N':>5}{'iter':>6}{'build s':>9}{'solve s':>9}"
+          f"{'total s':>9}{'wall s':>8}{'user s':>8}{'sys s':>7}  time [s]")
     for case in cases:
         measure(case, threads[0])                       # warm the compiled-code cache
         if a.inertia:
@@ -111,15 +124,26 @@ def main() -> int:
                 r = measure(case, threads[0], Path(tmp) / "ipopt.log")
             print(f"{case}: {r['inertia_corrections']} of {r['ipopt_log_iterations']} "
                   "iterations needed an inertia correction (last attempt)", flush=True)
-        for t in threads:
-            rows = [measure(case, t) for _ in range(a.repeats)]
+        for t, solver in [(t, sv) for sv in a.solvers.split(",") for t in threads]:
+            if solver == "fatrop" and case == "fsg":
+                print(f"{case:<13}{solver:>7}   -  closed lap: fatrop takes open events only")
+                continue
+            try:
+                if solver != "ipopt":
+                    measure(case, t, solver=solver)          # its first run, untimed too
+                rows = [measure(case, t, solver=solver) for _ in range(a.repeats)]
+            except RuntimeError as exc:
+                print(f"{case:<13}{solver:>7}{t:>4}  FAILED: {exc}", flush=True)
+                table.append({"case": case, "solver": solver, "threads": t,
+                              "failed": str(exc)})
+                continue
             med = {k: statistics.median(r[k] for r in rows) for k in
                    ("build_s", "ipopt_s", "total_s", "wall_s", "user_s", "sys_s", "iterations")}
-            med.update(case=case, threads=t, intervals=rows[0]["intervals"],
+            med.update(case=case, solver=solver, threads=t, intervals=rows[0]["intervals"],
                        time_s=rows[0]["time_s"], fallback=any(r["fallback"] for r in rows),
                        runs=len(rows))
             table.append(med)
-            print(f"{case:<13}{t:>4}{med['intervals']:>5}{med['iterations']:>6.0f}"
+            print(f"{case:<13}{solver:>7}{t:>4}{med['intervals']:>5}{med['iterations']:>6.0f}"
                   f"{med['build_s']:>9.2f}{med['ipopt_s']:>9.2f}{med['total_s']:>9.2f}"
                   f"{med['wall_s']:>8.1f}{med['user_s']:>8.1f}{med['sys_s']:>7.1f}  "
                   f"{med['time_s']:.4f}{'  (fallback)' if med['fallback'] else ''}", flush=True)

@@ -8,7 +8,7 @@
    (``mintime.run.run``: build and solve); then the sweep itself (files, table).  Target:
    warm <= 40 % of cold.
 2. The whole sweep's wall time with 1 worker (in this process) and with 2 (a LocalCluster,
-   its start included), each in a fresh directory; the speed-up.
+   its start included), each in a fresh directory, the runs interleaved; the speed-up.
 3. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
@@ -144,8 +144,10 @@ def report_paired(args, values: list[float], tmp: Path) -> None:
 
 
 def report_wall(args, values: list[float], tmp: Path) -> None:
-    r1 = [wall(values, args.intervals, tmp, 1) for _ in range(args.repeat)]
-    r2 = [wall(values, args.intervals, tmp, 2) for _ in range(args.repeat)]
+    r1, r2 = [], []
+    for _ in range(args.repeat):              # interleaved: both see the same phases of load
+        r1.append(wall(values, args.intervals, tmp, 1))
+        r2.append(wall(values, args.intervals, tmp, 2))
     (w1, c1), (w2, c2) = ([statistics.median(x) for x in zip(*r)] for r in (r1, r2))
     print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals, whole sweep "
           f"(median of {args.repeat} run(s); shared machine)")

@@ -96,6 +96,25 @@ UNTIMED_HELP = ("weight of the time outside the timed segments in the objective,
                 "(default) minimises the whole run; a small value such as 0.02 minimises the "
                 "event's score itself, the untimed laps becoming a run-up (slower to solve)")
 
+def add_car_options(parser: argparse.ArgumentParser, *, compliant: bool = True) -> None:
+    """The options of every command that solves an event for a car: ``--vehicle``,
+    ``--intervals``, ``--compliant`` (unless ``compliant`` is False), ``--untimed-weight`` and
+    ``--quiet``; one spelling and one help text for all of them."""
+    parser.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
+                        help="vehicle TOML file (default: the shipped default car)")
+    parser.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
+                        help=f"mesh intervals, {INTERVALS_MIN}..{INTERVALS_MAX} (default: "
+                             f"{', '.join(f'{k} {v}' for k, v in runner.DEFAULT_INTERVALS.items())}"
+                             f", tracks 1 per {runner.DEFAULT_SPACING:g} m)")
+    if compliant:
+        parser.add_argument("--compliant", action="store_true",
+                            help="elastic suspension links and steering shaft "
+                                 "([effects] compliance)")
+    parser.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
+                        help=UNTIMED_HELP)
+    parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``mintime``."""
@@ -107,21 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
                            description="Solve the minimum-time manoeuvre of one event.")
     solve.add_argument("event", metavar="EVENT",
                        help="skidpad, acceleration or the path of a track file (.csv, .yaml)")
-    solve.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
-                       help="vehicle TOML file (default: the shipped default car)")
-    solve.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
-                       help=f"mesh intervals, {INTERVALS_MIN}..{INTERVALS_MAX} (default: "
-                            f"{', '.join(f'{k} {v}' for k, v in runner.DEFAULT_INTERVALS.items())}"
-                            f", tracks 1 per {runner.DEFAULT_SPACING:g} m)")
+    add_car_options(solve)
     solve.add_argument("--max-time", metavar="S", type=max_time_arg, default=runner.MAX_TIME_S,
                        help=MAX_TIME_HELP)
     solve.add_argument("--out", metavar="DIR", type=Path, default=None,
                        help="results directory (default: results/EVENT/); replaced as a whole")
-    solve.add_argument("--quiet", action="store_true", help="no progress display on stderr")
-    solve.add_argument("--compliant", action="store_true",
-                       help="elastic suspension links and steering shaft ([effects] compliance)")
-    solve.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
-                       help=UNTIMED_HELP)
     solve.add_argument("--solver", choices=tuple(runner.SOLVERS), default="ipopt",
                        help="NLP solver (default ipopt; fatrop: the structure-exploiting "
                             "interior-point solver of CasADi, slower on these problems, see "
@@ -130,17 +139,11 @@ def build_parser() -> argparse.ArgumentParser:
                           description="Solve the event with rigid and with compliant suspension "
                                       "links and steering, and compare (seed thesis Table 2).")
     comp.add_argument("event", metavar="EVENT", help="skidpad, acceleration or a track file")
-    comp.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
-                      help="vehicle TOML file (default: the shipped default car)")
-    comp.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
-                      help=f"mesh intervals, {INTERVALS_MIN}..{INTERVALS_MAX}")
+    add_car_options(comp, compliant=False)
     comp.add_argument("--out", metavar="DIR", type=Path, default=None,
                       help="write rigid/, compliant/, comparison.json and compare.png here")
-    comp.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     comp.add_argument("--max-time", metavar="S", type=max_time_arg, default=runner.MAX_TIME_S,
                       help=MAX_TIME_HELP)
-    comp.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
-                      help=UNTIMED_HELP)
     sim = sub.add_parser("simulate", help="forward-simulate the car with given driver inputs",
                          description="Integrate the vehicle model in time with driver inputs "
                                      "held constant (skid-pad, as the seed thesis) or read "

@@ -1142,7 +1142,12 @@ def _implausible(channel: str, peak: float) -> tuple[str, str] | None:
 def _peak(s: _Series, channel: str) -> float:
     """Largest magnitude of a channel's numeric samples (0 for a channel the log lacks)."""
     v = s.values.get(channel)
-    ok = v[~np.isnan(v)] if v is not None else np.zeros(0)
+    return _peak_of(v) if v is not None else 0.0
+
+
+def _peak_of(v: np.ndarray) -> float:
+    """Largest magnitude of the numeric (not NaN) entries of ``v``; 0 if there are none."""
+    ok = v[~np.isnan(v)]
     return float(np.max(np.abs(ok))) if len(ok) else 0.0
 
 
@@ -1160,18 +1165,11 @@ def _moves(s: _Series, channel: str) -> str | None:
         return (f"the speed varies by more than {SPEED_VARIES:g} m/s"
                 if np.ptp(speed[~np.isnan(speed)]) > SPEED_VARIES else None)
     if "yaw_rate" in s.values:
-        vr = _peak_product(speed, s.values["yaw_rate"])
+        vr = _peak_of(speed * s.values["yaw_rate"])
         return f"speed x yaw rate reaches {vr:.3g} m/s^2" if vr > 2 * ACCEL_MIN_PEAK else None
     if "ax" in s.values and _peak(s, "ax") < ACCEL_MIN_PEAK and _moves(s, "ax"):
         return f"ax is as small and the speed varies by more than {SPEED_VARIES:g} m/s"
     return None
-
-
-def _peak_product(a: np.ndarray, b: np.ndarray) -> float:
-    """Largest magnitude of ``a * b`` over the samples where both are numeric."""
-    prod = a * b
-    ok = prod[~np.isnan(prod)]
-    return float(np.max(np.abs(ok))) if len(ok) else 0.0
 
 
 def _check_magnitudes(s: _Series, rep: _Report) -> None:

@@ -481,7 +481,7 @@ def write(sens: Sensitivities, result: RunResult, out_dir: Path) -> dict:
 # ------------------------------------------------------------------------------ command
 def add_command(sub) -> None:
     """Add ``mintime sensitivities`` to the subparsers ``sub``."""
-    from mintime.cli import UNTIMED_HELP, intervals_arg, ranged_arg, untimed_weight_arg
+    from mintime.cli import add_car_options, ranged_arg
     cmd = sub.add_parser(
         "sensitivities", help="d(score)/d(value) for every numeric vehicle value",
         description="Solve the event once and rank every numeric vehicle value by the change "
@@ -489,24 +489,16 @@ def add_command(sub) -> None:
                     "typical step for angles and zero values), from the parametric "
                     "sensitivity of the optimum.")
     cmd.add_argument("event", metavar="EVENT", help="skidpad, acceleration or a track file")
-    cmd.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
-                     help="vehicle TOML file (default: the shipped default car)")
-    cmd.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
-                     help="mesh intervals (default: as mintime solve)")
+    add_car_options(cmd)
     cmd.add_argument("--out", metavar="DIR", type=Path, default=None,
                      help="write sensitivities.json and sensitivities.png here (default: "
                           "results/EVENT-sensitivities/)")
-    cmd.add_argument("--compliant", action="store_true",
-                     help="elastic suspension links and steering shaft ([effects] compliance)")
-    cmd.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
-                     help=UNTIMED_HELP)
     cmd.add_argument("--top", metavar="K", type=ranged_arg(int, 1, None, "rows to print"),
                      default=None,
                      help="print only the K largest effects (the files hold all)")
     cmd.add_argument("--no-indirect", action="store_true",
                      help="only the values that are CasADi parameters (skips one model build "
                           "per other value: the bounds they set are not differentiated)")
-    cmd.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:

@@ -336,21 +336,20 @@ def _solve_missing(todo: list[Case], pool, store: Store, out_dir: Path, spec: Ve
     cases, so each case starts from the one solved before it -- and record each as it
     finishes.  Returns (solved, failed)."""
     chunks, inflight, near = _chunks(todo, pool.slots), {}, _Neighbours()
-    free = list(range(len(chunks)))
     solved = failed = 0
-    while free or inflight:
-        while free:
-            slot = free.pop(0)
-            case = _next_case(chunks, slot)
-            if case is not None:
-                inflight[pool.submit(case, near.nearest(case))] = (case, slot)
-        if not inflight:
-            break
+
+    def hand_out(slot: int) -> None:
+        case = _next_case(chunks, slot)
+        if case is not None:
+            inflight[pool.submit(case, near.nearest(case))] = (case, slot)
+    for slot in range(len(chunks)):
+        hand_out(slot)
+    while inflight:
         token, out = pool.next_done()
         case, slot = inflight.pop(token)
-        free.append(slot)
-        row = _record(store, out_dir, case, spec, event, out)
         near.add(case, out)
+        hand_out(slot)          # before writing this case's files: the worker does not wait
+        row = _record(store, out_dir, case, spec, event, out)
         ok = row["status"] == "solved"
         solved, failed = solved + ok, failed + (not ok)
         progress.update(not ok)
@@ -484,7 +483,7 @@ def _outputs(result: SweepResult, event_name: str) -> None:
 # ------------------------------------------------------------------------- command line
 def add_command(sub) -> None:
     """Add ``mintime sweep`` to the subparsers ``sub``."""
-    from mintime.cli import UNTIMED_HELP, intervals_arg, untimed_weight_arg
+    from mintime.cli import add_car_options
     sw = sub.add_parser(
         "sweep", help="solve an event over a grid of vehicle values (resumable, parallel)",
         description="Solve the event for every combination of the --param values, each case "
@@ -494,8 +493,6 @@ def add_command(sub) -> None:
                     "vehicle file.")
     sw.add_argument("event", metavar="EVENT", nargs="?", default=None,
                     help="skidpad, acceleration or the path of a track file")
-    sw.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
-                    help="vehicle TOML file (default: the shipped default car)")
     sw.add_argument("--param", metavar="NAME=VALUES", action="append", default=[],
                     help="a swept value: NAME=from:to:count (e.g. arb_front=8000:20000:7) or "
                          "NAME=a,b,c (e.g. differential=open,locked); repeat for a grid")
@@ -510,13 +507,7 @@ def add_command(sub) -> None:
     sw.add_argument("--scheduler", metavar="ADDRESS", default=None,
                     help="a running Dask scheduler, e.g. tcp://HOST:8786 (workers need the "
                          "same files at the same paths)")
-    sw.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
-                    help="mesh intervals (default as mintime solve)")
-    sw.add_argument("--compliant", action="store_true",
-                    help="elastic suspension links and steering shaft")
-    sw.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
-                    help=UNTIMED_HELP)
-    sw.add_argument("--quiet", action="store_true", help="no progress display on stderr")
+    add_car_options(sw)
 
 
 def _study(path: Path) -> dict:
