@@ -19,7 +19,7 @@ import numpy as np
 from ocp.jit import compiled_all
 
 
-def _local_layout(tr) -> tuple[np.ndarray, np.ndarray]:
+def local_layout(tr) -> tuple[np.ndarray, np.ndarray]:
     """Global indices of each interval's variables (N x nw) and constraint rows (N x nc)."""
     N, d = tr.grid.n_intervals, len(tr.grid.tau)
     idx = tr.split(ca.DM(np.arange(tr.V.numel())))
@@ -99,7 +99,7 @@ def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
 def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
     """``jac_g`` and ``hess_lag`` Functions for ``ca.nlpsol`` built from per-interval blocks."""
     N = tr.grid.n_intervals
-    var, rows = _local_layout(tr)
+    var, rows = local_layout(tr)
     loc = _local_functions(tr, interval)
     V, P = tr.V, tr.P
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", tr.g.numel())

@@ -23,7 +23,8 @@ knowledge) and behaves like the IPOPT ``nlpsol`` Function of :mod:`ocp.solve`: c
 transcription's ``x0``, bounds and multipliers, it returns them in the transcription's order.
 CasADi's fatrop interface does not take the transcription's compiled per-interval derivatives
 (the ``jac_g``/``hess_lag`` options of IPOPT's), so the NLP is expanded to SX and CasADi derives
-it again: slower to build and to evaluate (measured in ``bench/bench_solve.py --solver fatrop``).
+it again: slower to build and to evaluate (measured by ``bench/bench_solve.py --solvers
+ipopt,fatrop``; figures in the README).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import casadi as ca
 import numpy as np
 
 from mintime.errors import InputError
-from ocp.derivatives import _local_layout
+from ocp.derivatives import local_layout
 
 # IPOPT options with the same meaning in fatrop; the others (MUMPS, wall time, ...) do not apply.
 SHARED_OPTIONS = ("tol", "max_iter", "mu_init")
@@ -61,7 +62,7 @@ class StageNLP:
                              "recursion cannot hold: use --solver ipopt (the default)")
         self.tr = tr
         N, nx = tr.grid.n_intervals, tr.nx
-        var, path = _local_layout(tr)
+        var, path = local_layout(tr)
         X = np.array(tr.split(ca.DM(np.arange(tr.V.numel())))["X"], dtype=int)
         order = np.concatenate([*var, X[:, N]])          # stage order: x_k, then the rest of k
         self.w_of_v = np.empty_like(order)
