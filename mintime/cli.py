@@ -96,6 +96,7 @@ UNTIMED_HELP = ("weight of the time outside the timed segments in the objective,
                 "(default) minimises the whole run; a small value such as 0.02 minimises the "
                 "event's score itself, the untimed laps becoming a run-up (slower to solve)")
 
+
 def add_car_options(parser: argparse.ArgumentParser, *, compliant: bool = True) -> None:
     """The options of every command that solves an event for a car: ``--vehicle``,
     ``--intervals``, ``--compliant`` (unless ``compliant`` is False), ``--untimed-weight`` and
@@ -113,7 +114,6 @@ def add_car_options(parser: argparse.ArgumentParser, *, compliant: bool = True) 
     parser.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
                         help=UNTIMED_HELP)
     parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
-
 
 
 def build_parser() -> argparse.ArgumentParser:
