@@ -43,12 +43,19 @@ def test_fatrop_and_ipopt_reach_the_same_optimum(transcription):
     assert np.max(np.abs(lb - la)) < 1e-3 * np.max(np.abs(la))
 
 
-def test_fatrop_refuses_a_closed_lap():
+def test_fatrop_refuses_a_closed_lap(monkeypatch):
     """A closed lap's periodicity couples the last stage to the first: refused before any
-    build, naming the way out."""
-    with pytest.raises(InputError, match=r"--solver fatrop solves open events .* 'FSG' is a "
-                                         r"closed lap.* use --solver ipopt"):
-        run(get_event(FSG), load(), solver="fatrop")
+    build (the model builder is replaced by one that fails), naming the way out; and by
+    ``StageNLP`` itself, for a caller of ``ocp`` that skips ``run``."""
+    import mintime.run as runner
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the model was built before the refusal")
+    with monkeypatch.context() as mp:
+        mp.setattr(runner, "build_spatial", no_build)
+        with pytest.raises(InputError, match=r"--solver fatrop solves open events .* 'FSG' "
+                                             r"is a closed lap.* use --solver ipopt"):
+            run(get_event(FSG), load(), solver="fatrop")
     spec = load()
     closed = Transcription(make_problem(get_event(FSG), spec, build_spatial(spec), 20))
     with pytest.raises(InputError, match=r"a closed lap couples its end to its start"):
