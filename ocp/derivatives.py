@@ -46,12 +46,13 @@ def _local_functions(tr, interval: ca.Function) -> dict:
     c = ca.vertcat(ca.vec(coll), ca.vec(alg), ca.vec(con))
     lam, sigma = ca.SX.sym("lam", c.numel()), ca.SX.sym("sigma")
     hess = ca.triu(ca.hessian(sigma * cost + ca.dot(lam, c), wl)[0])
-    grad, jac, hess = compiled_all([
+    grad, jac, hess, values = compiled_all([
         ca.Function("grad_interval", [wl, w, h, r], [ca.gradient(cost, wl)]),
         ca.Function("jac_interval", [wl, w, h, r], [ca.jacobian(c, wl)]),
-        ca.Function("hess_interval", [wl, w, h, r, lam, sigma], [hess])])
+        ca.Function("hess_interval", [wl, w, h, r, lam, sigma], [hess]),
+        interval], [{}, {}, {}, {"enable_fd": True}])     # see structured_derivatives
     return {
-        "grad": grad, "jac": jac, "hess": hess,
+        "grad": grad, "jac": jac, "hess": hess, "interval": values,
         "dxend": ca.evalf(ca.jacobian(xend, wl)),     # constant: xend is linear in wl
     }
 
@@ -96,8 +97,21 @@ def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
     return np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
 
 
+# The keys of :func:`structured_derivatives` that are ``ca.nlpsol`` options.
+NLPSOL_OPTIONS = ("jac_g", "hess_lag", "grad_f")
+
+
 def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
-    """``jac_g`` and ``hess_lag`` Functions for ``ca.nlpsol`` built from per-interval blocks."""
+    """``jac_g``, ``hess_lag`` and ``grad_f`` Functions for ``ca.nlpsol`` (:data:`NLPSOL_OPTIONS`)
+    built from per-interval blocks, and ``g``: the constraints ``g(x, p)`` evaluated with the
+    compiled ``interval`` (the NLP's ``g`` for ``nlpsol``: skid-pad, 60 intervals, 3.6 ms per
+    evaluation in CasADi's virtual machine, about ten times less compiled).
+
+    ``nlpsol`` builds (but, with ``calc_lam_x`` and ``calc_lam_p`` off, never calls) a gradient
+    of ``g``; compiled code has none, so the compiled ``interval`` may be differentiated by
+    finite differences (``enable_fd``) to let it build.  Every derivative IPOPT uses is one of
+    the exact ones here.
+    """
     N = tr.grid.n_intervals
     var, rows = local_layout(tr)
     loc = _local_functions(tr, interval)
@@ -112,7 +126,8 @@ def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
     jr, jc = _scatter(loc["jac"].sparsity_out(0), rows, var)
     sp_j, perm_j = _assemble((tr.g.numel(), V.numel()), [(jr, jc), (lin_r, lin_c)])
     jnz = ca.vertcat(jmap.nz[:], ca.DM(lin_v))[perm_j.tolist()]
-    jac = ca.Function("nlp_jac_g", [V, P], [tr.g, ca.MX(sp_j, jnz)], ["x", "p"], ["g", "jac_g_x"])
+    g = tr.constraints(loc["interval"])
+    jac = ca.Function("nlp_jac_g", [V, P], [g, ca.MX(sp_j, jnz)], ["x", "p"], ["g", "jac_g_x"])
 
     lam_loc = ca.reshape(lam_g[rows.ravel().tolist()], rows.shape[1], N)
     hmap = loc["hess"].map(N)(wl, W, h, r, lam_loc, ca.repmat(lam_f, 1, N))
@@ -121,7 +136,8 @@ def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
     hess = ca.Function("nlp_hess_l", [V, P, lam_f, lam_g], [ca.MX(sp_h, hmap.nz[:][perm_h.tolist()])],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     return {"jac_g": jac, "hess_lag": hess,
-            "grad_f": _gradient(tr, loc["grad"], var, wl, W, h, r)}
+            "grad_f": _gradient(tr, loc["grad"], var, wl, W, h, r),
+            "g": ca.Function("nlp_g", [V, P], [g], ["x", "p"], ["g"])}
 
 
 def _gradient(tr, grad: ca.Function, var: np.ndarray, wl, W, h, r) -> ca.Function:

@@ -136,10 +136,15 @@ def _locked(targets: list[Path]):
             fh.close()                               # closing releases the lock
 
 
-def compiled_all(functions: list[ca.Function]) -> list[ca.Function]:
+def compiled_all(functions: list[ca.Function],
+                 options: list[dict] | None = None) -> list[ca.Function]:
     """Like :func:`compiled` for several Functions, compiling the missing ones in parallel (one
     compiler process each: the first solve on a machine waits for the slowest, not the sum);
-    a library another process is compiling meanwhile is waited for, not compiled twice."""
+    a library another process is compiling meanwhile is waited for, not compiled twice.
+
+    ``options``: one dict of ``ca.external`` options per Function (e.g. ``{"enable_fd": True}``
+    for one that CasADi must be able to differentiate: compiled code has no derivatives).
+    """
     if not enabled():
         return list(functions)
     targets = [cache_dir() / (_key(f) + ".so") for f in functions]
@@ -153,6 +158,7 @@ def compiled_all(functions: list[ca.Function]) -> list[ca.Function]:
                 _install(out, targets[i])
         if not all(verified(t) for t in targets):   # replaced meanwhile by a damaged file
             return list(functions)
-        return [ca.external(f.name(), str(t)) for f, t in zip(functions, targets)]
+        options = options or [{}] * len(functions)
+        return [ca.external(f.name(), str(t), o) for f, t, o in zip(functions, targets, options)]
     except (OSError, subprocess.CalledProcessError, RuntimeError):
         return list(functions)

@@ -10,7 +10,8 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ocp.derivatives import structured_derivatives
+from mintime.errors import InputError
+from ocp.derivatives import NLPSOL_OPTIONS, structured_derivatives
 from ocp.solution import Solution
 from ocp.transcription import Transcription
 
@@ -30,6 +31,11 @@ DEFAULT_IPOPT = {
     # Approximate minimum degree ordering: half the factorisation time of MUMPS' automatic
     # choice (METIS) on the block-banded collocation KKT systems (skid-pad: 2.2 s against 4.1 s).
     "mumps_pivot_order": 0,
+    # MUMPS allocates its work space afresh for every factorisation; IPOPT asks for 10x the
+    # estimate (mumps_mem_percent 1000), and the kernel zero-fills those pages: 0.34 s of system
+    # time in a 2.8 s skid-pad solve, 1.2 s in a 9.6 s FSG lap.  With 20 % extra (IPOPT
+    # doubles it itself if MUMPS runs short) the system time is gone (bench/bench_solve.py).
+    "mumps_mem_percent": 20,
     "print_level": 0,
     "sb": "yes",
 }
@@ -100,12 +106,30 @@ class _Progress(ca.Callback):
         return [0]
 
 
+def _refused(options: dict, detail: str) -> str:
+    """The message for IPOPT options IPOPT refused: those given beyond :data:`DEFAULT_IPOPT`
+    (and ``max_wall_time``, which ``mintime.run`` always sets from a checked ``--max-time``)."""
+    given = sorted(k for k, v in options.items()
+                   if DEFAULT_IPOPT.get(k) != v and k != "max_wall_time")
+    detail = (detail.split(": ", 1)[-1] if "ipopt_interface" in detail else detail).rstrip(".")
+    return (f"IPOPT refused its options {given} ({detail}): a name it does not know or a value "
+            "out of its range. Check them against IPOPT's option list "
+            "(https://coin-or.github.io/Ipopt/OPTIONS.html)")
+
+
 def run_ipopt(nlp: ca.Function, args: dict, warm: dict | None, guess: Callable,
-              progress: "_Progress | None") -> tuple[dict, dict, dict]:
+              progress: "_Progress | None", options: dict | None = None
+              ) -> tuple[dict, dict, dict]:
     """Call the solver ``nlp`` with ``args`` (bounds, parameters) from ``warm`` (primal and dual
     values of an earlier solution) or from ``guess()``; return IPOPT's result, the stats
     (``status``, ``success``, ``iterations``, ``solve_time_s`` wall time, ``objective``) and the
-    primal and dual values to warm-start from."""
+    primal and dual values to warm-start from.
+
+    Raises
+    ------
+    InputError
+        If IPOPT refused an option (``options``: the ones given, named in the message).
+    """
     args = dict(args)
     if warm:
         args.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
@@ -119,6 +143,9 @@ def run_ipopt(nlp: ca.Function, args: dict, warm: dict | None, guess: Callable,
     if progress is not None and progress.tty:
         progress.stream.write("\n")
     st = nlp.stats()
+    if st["return_status"] == "Invalid_Option":     # before any iteration (iter_count unset)
+        raise InputError(_refused(options or {}, "a value it cannot use at solve time, e.g. "
+                                                 "a linear solver it cannot load"))
     stats = {"status": st["return_status"], "success": bool(st["success"]),
              "iterations": int(st["iter_count"]), "solve_time_s": wall,
              "objective": float(res["f"])}
@@ -160,13 +187,19 @@ class Solver:
             raise ValueError(f"solver {solver!r}: give 'ipopt' or 'fatrop'")
         self.derivatives = derivatives or structured_derivatives(tr, tr.interval)
         opts = {"ipopt": self.ipopt, "print_time": False, "calc_lam_p": False,
-                **self.derivatives}
+                **{k: v for k, v in self.derivatives.items() if k in NLPSOL_OPTIONS}}
         self._progress = None
         if progress is not None:
             self._progress = _Progress(tr.V.numel(), tr.g.numel(), tr.P.numel(), progress)
             opts["iteration_callback"] = self._progress
-        nlp = {"x": tr.V, "p": tr.P, "f": tr.f, "g": tr.g}
-        self.nlp = ca.nlpsol("mintime", "ipopt", nlp, opts)
+        g = self.derivatives["g"](tr.V, tr.P) if "g" in self.derivatives else tr.g
+        nlp = {"x": tr.V, "p": tr.P, "f": tr.f, "g": g}
+        try:
+            self.nlp = ca.nlpsol("mintime", "ipopt", nlp, opts)
+        except RuntimeError as exc:                  # an unknown name or a value out of range
+            if "IPOPT option" not in str(exc) and "Invalid options" not in str(exc):
+                raise
+            raise InputError(_refused(self.ipopt, str(exc).splitlines()[-1])) from None
         self.build_time_s = time.perf_counter() - t0   # derivatives (compile/load) and nlpsol
 
     def with_options(self, ipopt: dict) -> "Solver":
@@ -190,7 +223,8 @@ class Solver:
         tr, m = self.tr, self.tr.problem.model
         p = m.parameter_values(parameters)
         args = {"p": p, "lbx": tr.lbx, "ubx": tr.ubx, "lbg": tr.lbg, "ubg": tr.ubg}
-        res, stats, warm_out = run_ipopt(self.nlp, args, warm, tr.initial_guess, self._progress)
+        res, stats, warm_out = run_ipopt(self.nlp, args, warm, tr.initial_guess, self._progress,
+                                         self.ipopt)
         return self._solution(np.array(res["x"]).ravel(), p, stats, warm_out)
 
     def _solution(self, v: np.ndarray, p: np.ndarray, stats: dict, warm: dict) -> Solution:

@@ -221,30 +221,19 @@ class Transcription:
         names = tuple(pb.lagrange)
         self.weights = ca.DM(reg + [pb.lagrange[k] / length for k in names])
         self.interval = interval_function(m, self.grid.tau, names)
-        F = self.interval.map(N)
         b = self.split(self.V)
         h = ca.DM(np.diff(self.grid.mesh)).T
         r = ca.repmat(self.weights, 1, N)
-        coll, xend, alg, con, cost = F(b["X"][:, :-1], b["XC"], b["U"], b["ZC"],
-                                       self._stage_matrix(), h, r)
         sx = _scales(m.states)
-        g = [ca.vec(coll), ca.vec(b["X"][:, 1:] - xend)]
-        lbg = [np.zeros(self.nx * N * d), np.zeros(self.nx * N)]
-        if self.nz:
-            g.append(ca.vec(alg))
-            lbg.append(np.zeros(self.nz * N * d))
+        lbg = [np.zeros(self.nx * N * d), np.zeros(self.nx * N), np.zeros(self.nz * N * d)]
         ubg = list(lbg)
         if m.constraints:
-            g.append(ca.vec(con))
             lo = np.array([c.lb / c.scale for c in m.constraints])
             hi = np.array([c.ub / c.scale for c in m.constraints])
             lbg.append(np.tile(lo, N * d))
             ubg.append(np.tile(hi, N * d))
-        for name in pb.periodic:
-            i = m.index("states", name)
-            g.append(b["X"][i, -1] - b["X"][i, 0])
-            lbg.append(np.zeros(1))
-            ubg.append(np.zeros(1))
+        lbg.append(np.zeros(len(pb.periodic)))
+        ubg.append(np.zeros(len(pb.periodic)))
         io = m.index("states", pb.objective)
         args = self.interval.sx_in()
         cost_fn = ca.Function("interval_cost", args, [self.interval.call(args)[4]])
@@ -253,10 +242,30 @@ class Transcription:
         self.objective_node_weights = self._node_weights()
         self.f = ca.dot(ca.DM(self.objective_node_weights), b["X"][io, :].T) * sx[io] + \
             ca.sum2(cost)
-        self.g = ca.vertcat(*g)
+        self.g = self.constraints()
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
         self.n_constraint_rows = {"collocation": self.nx * N * d, "continuity": self.nx * N}
         self.lbx, self.ubx = self._bounds()
+
+    def constraints(self, interval: ca.Function | None = None) -> ca.MX:
+        """The NLP's constraint vector ``g(V, P)``: collocation, continuity, algebraic and path
+        rows of every interval, then the periodicity rows.
+
+        ``interval`` is an implementation of :attr:`interval` to evaluate them with (the same
+        Function compiled, :func:`ocp.derivatives.structured_derivatives`); default
+        :attr:`interval` itself (CasADi's virtual machine).
+        """
+        pb, N = self.problem, self.grid.n_intervals
+        b = self.split(self.V)
+        h = ca.DM(np.diff(self.grid.mesh)).T
+        F = (interval or self.interval).map(N)
+        coll, xend, alg, con, _ = F(b["X"][:, :-1], b["XC"], b["U"], b["ZC"],
+                                    self._stage_matrix(), h, ca.repmat(self.weights, 1, N))
+        g = [ca.vec(coll), ca.vec(b["X"][:, 1:] - xend), ca.vec(alg), ca.vec(con)]
+        for name in pb.periodic:
+            i = pb.model.index("states", name)
+            g.append(b["X"][i, -1] - b["X"][i, 0])
+        return ca.vertcat(*g)
 
     def _node_weights(self) -> np.ndarray:
         """Coefficients ``c_k`` of the objective state at the mesh nodes: the objective

@@ -96,7 +96,8 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
     """The per-interval Jacobian and Hessian blocks, scattered into the NLP matrices, equal
     CasADi's automatic differentiation of the whole NLP at a random point (to round-off, 1e-9
     relative): an independent check of the block layout, including the linear continuity and
-    periodicity rows."""
+    periodicity rows.  The constraints evaluated with the compiled interval equal CasADi's
+    virtual machine on the transcription's own expression (same code, so to round-off)."""
     import casadi as ca
 
     from ocp.derivatives import structured_derivatives
@@ -114,10 +115,12 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
     lag = lam_f * tr.f + ca.dot(ca.DM(lam_g), tr.g)
     hess_auto = ca.Function("h", [tr.V, tr.P], [ca.triu(ca.hessian(lag, tr.V)[0])])(v, p)
     grad_auto = ca.Function("g", [tr.V, tr.P], [ca.gradient(tr.f, tr.V)])(v, p)
-    jac = funs["jac_g"](v, p)[1]
+    g_vm = ca.Function("g", [tr.V, tr.P], [tr.g])(v, p)
+    g, jac = funs["jac_g"](v, p)
     hess = funs["hess_lag"](v, p, lam_f, lam_g)
     grad = funs["grad_f"](v, p)[1]
-    for mine, auto in ((jac, jac_auto), (hess, hess_auto), (grad, grad_auto)):
+    for mine, auto in ((jac, jac_auto), (hess, hess_auto), (grad, grad_auto),
+                       (g, g_vm), (funs["g"](v, p), g_vm)):     # g: compiled interval
         mine, auto = np.array(ca.densify(mine)), np.array(ca.densify(auto))
         assert np.allclose(mine, auto, rtol=1e-9, atol=1e-9 * np.abs(auto).max())
 

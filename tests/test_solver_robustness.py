@@ -134,6 +134,19 @@ def test_failure_after_fallback_hint(monkeypatch, spec):
     assert not str(err.value).split("Hint: ")[1].startswith("try more")
 
 
+@pytest.mark.parametrize("option, detail", [
+    ({"no_such_option": 1}, "No such IPOPT option: no_such_option"),
+    ({"tol": -1.0}, "Invalid options were detected by Ipopt"),
+    ({"linear_solver": "ma27"}, "a linear solver it cannot load")])
+def test_refused_ipopt_option_is_named(spec, option, detail):
+    """An option IPOPT refuses (unknown, out of range, a solver library it cannot load) stops
+    before any iteration with the option named; not a traceback, not a failed solve with an
+    uninitialised iteration count and the fallback's hint."""
+    with pytest.raises(InputError, match=rf"IPOPT refused its options \['{list(option)[0]}'\] "
+                                         rf"\(.*{detail}"):
+        run(acceleration(), spec, 10, ipopt=option)
+
+
 # ------------------------------------------------------------------------ wall-clock guard
 def test_max_time_stops_with_a_hint(spec):
     """A wall-clock limit far below the solve's time stops IPOPT (no retry: no time left)."""
