@@ -7,8 +7,10 @@
    both see the same load), and against separate ``mintime solve`` runs
    (``mintime.run.run``: build and solve); then the sweep itself (files, table).  Target:
    warm <= 40 % of cold.
-2. The whole sweep's wall time with 1 worker (in this process) and with 2 (a LocalCluster,
-   its start included), each in a fresh directory, the runs interleaved; the speed-up.
+2. The whole sweep's wall time with 1 worker (in this process) and with 2 (forked worker
+   processes, the default, or with ``--pool local`` a Dask LocalCluster, its start included),
+   each in a fresh directory and building its problem anew, the runs interleaved; the
+   speed-up.
 3. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
@@ -95,12 +97,15 @@ def _case_objects(values: list[float], intervals: int):
     return make_cases([Axis("arb_front", tuple(values))], base)
 
 
-def wall(values: list[float], intervals: int, tmp: Path, workers: int) -> tuple[float, float]:
+def wall(values: list[float], intervals: int, tmp: Path, workers: int,
+         scheduler: str | None = None) -> tuple[float, float]:
     """Wall time of the whole sweep in a fresh directory [s], and the CPU time of the busiest
     worker's solves [s] (what the wall time would be on idle cores, less start-up)."""
     out = tmp / f"wall{workers}-{time.monotonic_ns()}"
+    sweep_worker._GROUPS.clear()          # every run builds its problem, as a fresh process does
     t0 = time.perf_counter()
-    sweep("skidpad", None, {"arb_front": values}, out, workers=workers, intervals=intervals)
+    sweep("skidpad", None, {"arb_front": values}, out, workers=workers, intervals=intervals,
+          scheduler=scheduler)
     cpu: dict[str, float] = {}
     for info in _cases(out):
         cpu[info["worker"]] = cpu.get(info["worker"], 0.0) + info["case_cpu_time_s"]
@@ -147,12 +152,13 @@ def report_wall(args, values: list[float], tmp: Path) -> None:
     r1, r2 = [], []
     for _ in range(args.repeat):              # interleaved: both see the same phases of load
         r1.append(wall(values, args.intervals, tmp, 1))
-        r2.append(wall(values, args.intervals, tmp, 2))
+        r2.append(wall(values, args.intervals, tmp, 2, "local" if args.pool == "local" else None))
     (w1, c1), (w2, c2) = ([statistics.median(x) for x in zip(*r)] for r in (r1, r2))
     print(f"skid-pad, arb_front {args.cases} cases, {args.intervals} intervals, whole sweep "
           f"(median of {args.repeat} run(s); shared machine)")
     print(f"  wall time, 1 worker           {w1:7.1f} s  (CPU of the solves {c1:.1f} s)")
-    print(f"  wall time, 2 workers          {w2:7.1f} s  (LocalCluster start included; "
+    start = "LocalCluster start" if args.pool == "local" else "build before the fork"
+    print(f"  wall time, 2 workers          {w2:7.1f} s  ({args.pool} pool, {start} included; "
           f"CPU of the busiest worker {c2:.1f} s)")
     print(f"  speed-up                      {w1 / w2:7.2f}  (wall)   {c1 / c2:.2f} (CPU of the "
           "busiest worker: idle cores)")
@@ -173,6 +179,9 @@ PARTS = {"paired": report_paired, "wall": report_wall, "big": report_big}
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=20)
+    ap.add_argument("--pool", choices=("fork", "local"), default="fork",
+                    help="the 2-worker pool of --parts wall: forked processes (the default of "
+                         "mintime sweep) or a Dask LocalCluster (--scheduler local)")
     ap.add_argument("--intervals", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--cold", type=int, default=5, help="cases solved cold for the comparison")

@@ -15,11 +15,14 @@ number of axes) and ``mintime sweep --report DIR`` (re-plots from the table).
   another first guess (:mod:`mintime.sweep_worker`); it has no time and is not retried on resume.
 - Each case starts from the nearest solved case of the same structure (primal and dual values);
   a worker builds one problem per structure and re-solves it with the case's parameter values.
-- Parallel: one worker with ``workers=1`` runs in this process; more run on a dask.distributed
-  ``LocalCluster`` of single-threaded worker processes (one IPOPT per core, OMP_NUM_THREADS=1),
-  or on the cluster of ``--scheduler`` (its workers must see the same paths: vehicle, tyre and
-  track files).  The parent hands out one case per worker slot at a time, so every case can
-  start from the latest solved neighbour, and is the table's only writer.
+- Parallel: one worker with ``workers=1`` runs in this process; more run, where the operating
+  system can fork (Linux, macOS), as single-threaded worker processes forked from this one
+  after it has built the first case's problem (:class:`_Forked`: one IPOPT per core,
+  OMP_NUM_THREADS=1); else, or with ``--scheduler local``, on a dask.distributed
+  ``LocalCluster``; or on the cluster of ``--scheduler ADDRESS`` (its workers must see the same
+  paths: vehicle, tyre and track files).  The parent hands out one case per worker slot at a
+  time, so every case can start from the latest solved neighbour, and is the table's only
+  writer.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from mintime.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesi
                                 event_identity, file_sha256, make_cases, parse_param)
 from mintime.sweep_report import PLOT, TABLE, grid_times, plot, write_table
 from mintime.sweep_store import FILE, Store
-from mintime.sweep_worker import intervals_of, solve_case
+from mintime.sweep_worker import intervals_of, prepare, solve_case
 from tracks.events import Event, get_event
 from vehicle import model as vehicle_model
 from vehicle.parameters import VehicleSpec
@@ -164,6 +167,76 @@ class _Dask:
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+
+
+class _Forked:
+    """Worker processes forked from this one (``concurrent.futures`` over ``multiprocessing``'s
+    fork start method) after it has built the first case's problem: a worker starts with the
+    modules imported, the problem built and its compiled derivatives loaded.
+
+    Why not the LocalCluster here: a 20-case skid-pad sweep is about 8 s of solving on one
+    core, and a LocalCluster of 2 workers spent 1.7-2.6 s starting and each worker 2-3 s more
+    importing and building before its first solve (bench/bench_sweep.py), which left a
+    speed-up of 0.9-1.3 on 2 cores.
+    """
+
+    def __init__(self, workers: int, first: Case):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        os.environ["OMP_NUM_THREADS"] = "1"        # inherited by the worker processes
+        prepare(first)
+        self.executor = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                            initializer=_exit_with_parent,
+                                            initargs=(os.getpid(),))
+        self.slots = workers
+        self.futures: dict = {}
+
+    def submit(self, case: Case, warm: dict | None):
+        fut = self.executor.submit(solve_case, case, warm)
+        self.futures[id(fut)] = fut
+        return id(fut)
+
+    def next_done(self):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+        done, _ = wait(list(self.futures.values()), return_when=FIRST_COMPLETED)
+        fut = next(iter(done))
+        del self.futures[id(fut)]
+        try:
+            return id(fut), fut.result()
+        except BrokenProcessPool:
+            raise SolveError("a sweep worker process died (killed, or out of memory) while "
+                             "solving; the finished cases are kept: run the same command again "
+                             "to solve the rest, or use --workers 1") from None
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+PARENT_POLL_S = 0.5             # how often a forked worker checks that its parent lives
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In a forked worker: end this process when the sweep's process is gone (killed with
+    SIGKILL it cannot stop its workers, and a worker blocked on the task queue would wait
+    forever, holding its memory).  A daemon thread polls the parent's pid."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
+def _pool(workers: int, scheduler: str | None, first: Case):
+    """The pool for ``workers`` slots: this process, forked workers or a Dask cluster."""
+    import multiprocessing
+    if workers == 1 and not scheduler:
+        return _Serial()
+    if scheduler is None and "fork" in multiprocessing.get_all_start_methods():
+        return _Forked(workers, first)
+    return _Dask(workers, None if scheduler == "local" else scheduler)
 
 
 # ------------------------------------------------------------------------------- progress
@@ -406,7 +479,9 @@ def sweep(event: str, spec: VehicleSpec | str | Path | None, params: dict[str, A
     workers : int, optional
         Worker processes on this machine (default: every core; 1 solves in this process).
     scheduler : str, optional
-        Address of a running Dask scheduler (``tcp://HOST:8786``) instead of local workers.
+        Address of a running Dask scheduler (``tcp://HOST:8786``) instead of local workers, or
+        ``'local'`` for an embedded dask.distributed LocalCluster of ``workers`` processes
+        instead of forked ones.
     intervals, compliant, untimed_weight
         As ``mintime solve``.
     progress : file-like, optional
@@ -447,8 +522,7 @@ def _run_locked(out_dir: Path, base: dict, axes: list[Axis], cases: list[Case],
         bar = Progress(progress, len(cases), len(cases) - len(todo))
         solved = failed = 0
         if todo:
-            pool = _Serial() if workers == 1 and not scheduler else \
-                _Dask(min(workers, len(todo)), scheduler)
+            pool = _pool(min(workers, len(todo)), scheduler, todo[0])
             try:
                 solved, failed = _solve_missing(todo, pool, store, out_dir, car, ev, bar)
             finally:
@@ -506,7 +580,8 @@ def add_command(sub) -> None:
                     help="worker processes (default: every core; 1: in this process)")
     sw.add_argument("--scheduler", metavar="ADDRESS", default=None,
                     help="a running Dask scheduler, e.g. tcp://HOST:8786 (workers need the "
-                         "same files at the same paths)")
+                         "same files at the same paths), or 'local' for an embedded Dask "
+                         "LocalCluster instead of forked worker processes")
     add_car_options(sw)
 
 

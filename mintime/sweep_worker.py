@@ -135,6 +135,24 @@ def _group(key: str, event: Event, spec: VehicleSpec, model: Model,
     return group, time.perf_counter() - t0
 
 
+def _lookup(case: Case, event: Event, spec: VehicleSpec) -> tuple[str, _Group, float]:
+    """The structure key and built problem of the case's car (built now if its signature is
+    new), and the build time [s]."""
+    key = _known(spec, case)
+    if key is not None:
+        return key, _GROUPS[key], 0.0
+    model = build_spatial(spec)         # a car of a new signature: build its model to key it
+    key = structure_key(model, spec, case)
+    group, build = _group(key, event, spec, model, case)
+    return key, group, build
+
+
+def prepare(case: Case) -> float:
+    """Build the problem of the case's structure in this process without solving it, so that
+    worker processes forked from it afterwards start with it built; the build time [s]."""
+    return _lookup(case, get_event(case.event), case_spec(case))[2]
+
+
 class _WithParameters:
     """A solver whose ``solve()`` uses the case's parameters (for the mirror check)."""
 
@@ -192,13 +210,7 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
     t0, cpu0 = time.perf_counter(), _cpu()
     event = get_event(case.event)
     spec = case_spec(case)
-    key, build = _known(spec, case), 0.0
-    if key is None:                 # a car of a new signature: build its model to key it
-        model = build_spatial(spec)
-        key = structure_key(model, spec, case)
-        group, build = _group(key, event, spec, model, case)
-    else:
-        group = _GROUPS[key]
+    key, group, build = _lookup(case, event, spec)
     params = {n: float(spec.values[n]) for n in group.names}
     usable = warm is not None and warm.get("structure") == key
     starts = ["warm", "cold"] if usable else ["cold", "cautious"]

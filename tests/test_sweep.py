@@ -304,13 +304,61 @@ def test_parameter_vector_and_signature_from_the_car(spec):
                                    case) != sig
 
 
-def test_local_cluster_gives_the_serial_times(killed, tmp_path):
-    """Two cases on a LocalCluster of 2 worker processes (cold, each from its own guess) give
-    the times of the serial sweep (warm, in this process) within 1e-5 relative (both converged
-    to tol 1e-8 on the same mesh), solved in other processes than this one."""
+def _children(pid: int) -> set[int]:
+    """Pids of the processes whose parent is ``pid`` (Linux /proc)."""
+    kids = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.add(int(stat.parent.name))
+    return kids
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` exists and is not a zombie (an ended process not yet reaped)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_forked_workers_end_with_a_killed_sweep(tmp_path):
+    """kill -9 of a sweep with 2 forked workers: the workers end by themselves within a few
+    polls (sweep.PARENT_POLL_S) instead of waiting on the task queue for ever."""
+    out = tmp_path / "mass"
+    code = ("from mintime.sweep import sweep; "
+            f"sweep('acceleration', None, {{'mass': {MASSES}}}, {str(out)!r}, workers=2, "
+            f"intervals={N})")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    while len(_children(proc.pid)) < 2 and proc.poll() is None and time.monotonic() - t0 < 300:
+        time.sleep(0.05)
+    kids = _children(proc.pid)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert len(kids) >= 2, "the sweep did not start its 2 workers"
+    t0 = time.monotonic()
+    while any(map(_running, kids)) and time.monotonic() - t0 < 20:
+        time.sleep(0.1)
+    alive = [k for k in kids if _running(k)]
+    assert not alive, f"workers {alive} outlived their killed sweep"
+
+
+@pytest.mark.parametrize("scheduler", [None, "local"])
+def test_parallel_pools_give_the_serial_times(killed, tmp_path, scheduler):
+    """Two cases on 2 worker processes -- forked from this one (the default) or a Dask
+    LocalCluster (``--scheduler local``) -- each cold from its own guess, give the times of the
+    serial sweep (warm, in this process) within 1e-5 relative (both converged to tol 1e-8 on
+    the same mesh), solved in two other processes than this one."""
     _, serial = killed
-    res = sw.sweep("acceleration", None, {"mass": MASSES[1:3]}, tmp_path / "dask", workers=2,
-                   intervals=N)
+    res = sw.sweep("acceleration", None, {"mass": MASSES[1:3]}, tmp_path / "pool", workers=2,
+                   intervals=N, scheduler=scheduler)
+    assert len({r["worker"] for r in res.rows.values()}) == 2
     assert len(res.rows) == 2
     assert all(not r["worker"].endswith(f":{os.getpid()}") for r in res.rows.values())
     for values, row in res.rows.items():
