@@ -13,6 +13,9 @@ CasADi's ``map`` documentation and Betts, *Practical Methods for Optimal Control
 
 from __future__ import annotations
 
+import hashlib
+import inspect
+
 import casadi as ca
 import numpy as np
 
@@ -46,15 +49,29 @@ def _local_functions(tr, interval: ca.Function) -> dict:
     c = ca.vertcat(ca.vec(coll), ca.vec(alg), ca.vec(con))
     lam, sigma = ca.SX.sym("lam", c.numel()), ca.SX.sym("sigma")
     hess = ca.triu(ca.hessian(sigma * cost + ca.dot(lam, c), wl)[0])
+    recipe = _recipe(interval)
     grad, jac, hess, values = compiled_all([
         ca.Function("grad_interval", [wl, w, h, r], [ca.gradient(cost, wl)]),
         ca.Function("jac_interval", [wl, w, h, r], [ca.jacobian(c, wl)]),
         ca.Function("hess_interval", [wl, w, h, r, lam, sigma], [hess]),
-        interval], [{}, {}, {}, {"enable_fd": True}])     # see structured_derivatives
+        interval], [{}, {}, {}, {"enable_fd": True}],     # see structured_derivatives
+        None if recipe is None else [recipe + part for part in ("grad", "jac", "hess", "g")])
     return {
         "grad": grad, "jac": jac, "hess": hess, "interval": values,
         "dxend": ca.evalf(ca.jacobian(xend, wl)),     # constant: xend is linear in wl
     }
+
+
+def _recipe(interval: ca.Function) -> str | None:
+    """What the per-interval derivative blocks are made from: the interval Function and the
+    code of :func:`_local_functions` that derives them (the compiled cache's key; an edit of
+    that code keys anew).  None if the code cannot be read (then each block is keyed by its
+    own serialized form)."""
+    try:
+        code = inspect.getsource(_local_functions)
+    except (OSError, TypeError):
+        return None
+    return hashlib.sha256(interval.serialize().encode() + code.encode()).hexdigest()
 
 
 def _scatter(block_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray) -> tuple:

@@ -94,8 +94,11 @@ def _install(built: Path, target: Path) -> None:
     os.replace(partial, checksum)    # written last: a library without it is not trusted
 
 
-def _key(f: ca.Function) -> str:
-    digest = hashlib.sha256(f.serialize().encode() + ca.__version__.encode())
+def _key(f: ca.Function, source: str | None = None) -> str:
+    """Cache key of ``f``: its name and a hash of its serialized form (or of ``source``), the
+    CasADi version and the compiler flags."""
+    text = f.serialize() if source is None else source
+    digest = hashlib.sha256(text.encode() + ca.__version__.encode())
     digest.update(" ".join(FLAGS).encode())
     return f"{f.name()}_{digest.hexdigest()[:24]}"
 
@@ -136,18 +139,22 @@ def _locked(targets: list[Path]):
             fh.close()                               # closing releases the lock
 
 
-def compiled_all(functions: list[ca.Function],
-                 options: list[dict] | None = None) -> list[ca.Function]:
+def compiled_all(functions: list[ca.Function], options: list[dict] | None = None,
+                 sources: list[str] | None = None) -> list[ca.Function]:
     """Like :func:`compiled` for several Functions, compiling the missing ones in parallel (one
     compiler process each: the first solve on a machine waits for the slowest, not the sum);
     a library another process is compiling meanwhile is waited for, not compiled twice.
 
     ``options``: one dict of ``ca.external`` options per Function (e.g. ``{"enable_fd": True}``
     for one that CasADi must be able to differentiate: compiled code has no derivatives).
+    ``sources``: one string per Function that determines it, hashed for its cache key instead of
+    its serialized form (a Function derived from a smaller one by fixed code: serializing the
+    skid-pad's Hessian block alone takes 0.19 s, 6.8 MB).
     """
     if not enabled():
         return list(functions)
-    targets = [cache_dir() / (_key(f) + ".so") for f in functions]
+    sources = sources or [None] * len(functions)
+    targets = [cache_dir() / (_key(f, src) + ".so") for f, src in zip(functions, sources)]
     try:
         with _locked(targets), tempfile.TemporaryDirectory() as tmp:
             jobs = {i: _start(f, tmp) for i, (f, t) in enumerate(zip(functions, targets))
