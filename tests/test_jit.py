@@ -118,3 +118,22 @@ def test_processes_sharing_the_cache_compile_a_library_once(tmp_path):
     procs = [subprocess.Popen([sys.executable, "-c", _WORKER], env=env) for _ in range(3)]
     assert [p.wait(timeout=120) for p in procs] == [0, 0, 0]
     assert count.read_text().count("x") == 1
+
+
+def test_derivative_blocks_are_keyed_by_what_makes_them(monkeypatch):
+    """The per-interval derivative blocks are keyed by the interval Function and the code of
+    ``ocp.derivatives._local_functions``: the same for the same interval, another for another
+    interval or an edited derivation (so a stale library is never loaded)."""
+    from ocp import derivatives
+
+    x, y = ca.SX.sym("x", 2), ca.SX.sym("y")
+    one = ca.Function("interval", [x, y], [x * y])
+    same = ca.Function("interval", [x, y], [x * y])
+    other = ca.Function("interval", [x, y], [x * y ** 2])
+    key = derivatives._recipe(one)
+    assert key == derivatives._recipe(same) and key != derivatives._recipe(other)
+    code = derivatives.inspect.getsource(derivatives._local_functions)
+    monkeypatch.setattr(derivatives.inspect, "getsource", lambda f: code + "# edited\n")
+    assert derivatives._recipe(one) != key
+    f = _function()
+    assert jit._key(f, "a") != jit._key(f, "b") and jit._key(f, "a") != jit._key(f)
