@@ -23,7 +23,11 @@ from vehicle.model import build_spatial
 from vehicle.parameters import VehicleSpec
 from vehicle.symmetry import mirror
 
-DEFAULT_INTERVALS = {"skidpad": 60, "acceleration": 30}  # < 0.1 % from N to 2N (tests)
+# Default intervals of the two events: the time changes by < 0.1 % from N to 2N (tests).  The
+# skid-pad 60 -> 120: 0.067 % (40 -> 80: 0.080 %, but no fewer iterations, so no faster).  The
+# acceleration 20 -> 40: 0.015 % (30 -> 60: 0.002 %, 15 -> 30: 0.021 %); at 20, 31 iterations
+# and 0.41-0.46 s against 40 and 0.77-0.84 s at 30 (interleaved, 2026-12-17).
+DEFAULT_INTERVALS = {"skidpad": 60, "acceleration": 20}
 # m per mesh interval on other tracks, chosen by convergence (issue 10): doubling the mesh from
 # this spacing changes the lap time by < 0.1 % with a margin of 2 or more (bench/bench_mesh.py:
 # FSG 154 -> 308 intervals 0.033 %, the R 4.5 m hairpin test track 93 -> 186 0.030 %; TUM's

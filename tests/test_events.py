@@ -18,7 +18,7 @@ from vehicle.model import load
 # transcription that matters to an engineer moves it by more.
 SKIDPAD_S = 4.71268
 SKIDPAD_LAPS_S = {"right lap": 4.71488, "left lap": 4.71048}
-ACCELERATION_S = 3.7835
+ACCELERATION_S = 3.7841         # default mesh 20 intervals since 2026-12-17 (30: 3.7835)
 REGRESSION_RTOL = 5e-4
 
 
@@ -66,7 +66,8 @@ def test_score_objective_trades_the_run_for_the_timed_laps(spec):
 @pytest.mark.parametrize("event, result", [("skidpad", "skid"), ("acceleration", "accel")])
 def test_mesh_convergence(event, result, spec, request):
     """Doubling the default number of intervals changes the elapsed time by less than 0.1 %
-    (the issue's criterion); measured: skid-pad 0.067 % (60 -> 120), acceleration 0.002 %."""
+    (the issue's criterion); measured: skid-pad 0.067 % (60 -> 120), acceleration 0.015 %
+    (20 -> 40)."""
     base = request.getfixturevalue(result)
     maker = skidpad if event == "skidpad" else acceleration
     fine = run(maker(), spec, intervals=2 * DEFAULT_INTERVALS[event])
@@ -128,7 +129,8 @@ def test_parameters_change_without_rebuilding(spec, accel):
     from vehicle.model import build_spatial
 
     event = acceleration()
-    solver = Solver(Transcription(make_problem(event, spec, build_spatial(spec), 30)))
+    solver = Solver(Transcription(make_problem(event, spec, build_spatial(spec),
+                                               DEFAULT_INTERVALS["acceleration"])))
     heavy = solver.solve(parameters={"mass": 320.0}, warm=accel.solution.warm)
     assert heavy.stats["success"]
     rebuilt = run(event, spec.with_values(mass=320.0))
