@@ -14,7 +14,9 @@ Every run is a fresh process (``--child``), so its CPU time (``resource.getrusag
 child: user and system seconds, threads included) is the solve's alone; the thread count is set
 in the child's environment (``OMP_NUM_THREADS`` and ``OPENBLAS_NUM_THREADS``), which
 :func:`ocp.solve.limit_threads` leaves alone when set.  The compiled derivative cache is warmed by
-one untimed run per case first.  Times on a shared machine are upper bounds: quote the load.
+one untimed run per case first.  Times on a shared machine are upper bounds: quote the load,
+and the ``host s`` column (:func:`host_speed`, a fixed workload timed after each run), which
+says how fast the machine was meanwhile.
 """
 
 from __future__ import annotations
@@ -77,6 +79,15 @@ def child(case: str) -> None:
                       "time_s": r.elapsed_time, "fallback": "fallback" in st}))
 
 
+def host_speed() -> float:
+    """Seconds of a fixed single-threaded workload (pure Python arithmetic), timed beside each
+    case: the shared host's speed varies by up to 1.8 x between minutes, and this says in which
+    phase a figure was taken (about 0.2 s in a fast phase of the 2-core machine)."""
+    t0 = time.perf_counter()
+    sum(i * i % 7 for i in range(2_000_000))
+    return time.perf_counter() - t0
+
+
 def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipopt") -> dict:
     """One child run: its JSON plus wall, user and system CPU seconds (``log``: write IPOPT's
     iteration log there and count the inertia corrections)."""
@@ -94,7 +105,7 @@ def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipo
     if "failed" in row:
         raise RuntimeError(row["failed"])
     row.update(wall_s=wall, user_s=after.ru_utime - before.ru_utime,
-               sys_s=after.ru_stime - before.ru_stime)
+               sys_s=after.ru_stime - before.ru_stime, host_s=host_speed())
     return row
 
 
@@ -116,7 +127,7 @@ def main() -> int:
     table = []
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (upper bounds)")
     print(f"{'case':<13}{'solver':>7}{'thr':>4}{'N':>5}{'iter':>6}{'build s':>9}{'solve s':>9}"
-          f"{'total s':>9}{'wall s':>8}{'user s':>8}{'sys s':>7}  time [s]")
+          f"{'total s':>9}{'wall s':>8}{'user s':>8}{'sys s':>7}{'host s':>7}  time [s]")
     for case in cases:
         measure(case, threads[0])                       # warm the compiled-code cache
         if a.inertia:
@@ -138,14 +149,16 @@ def main() -> int:
                               "failed": str(exc)})
                 continue
             med = {k: statistics.median(r[k] for r in rows) for k in
-                   ("build_s", "ipopt_s", "total_s", "wall_s", "user_s", "sys_s", "iterations")}
+                   ("build_s", "ipopt_s", "total_s", "wall_s", "user_s", "sys_s", "iterations",
+                    "host_s")}
             med.update(case=case, solver=solver, threads=t, intervals=rows[0]["intervals"],
                        time_s=rows[0]["time_s"], fallback=any(r["fallback"] for r in rows),
                        runs=len(rows))
             table.append(med)
             print(f"{case:<13}{solver:>7}{t:>4}{med['intervals']:>5}{med['iterations']:>6.0f}"
                   f"{med['build_s']:>9.2f}{med['ipopt_s']:>9.2f}{med['total_s']:>9.2f}"
-                  f"{med['wall_s']:>8.1f}{med['user_s']:>8.1f}{med['sys_s']:>7.1f}  "
+                  f"{med['wall_s']:>8.1f}{med['user_s']:>8.1f}{med['sys_s']:>7.1f}"
+                  f"{med['host_s']:>7.2f}  "
                   f"{med['time_s']:.4f}{'  (fallback)' if med['fallback'] else ''}", flush=True)
     if a.out:
         a.out.write_text(json.dumps({"load": os.getloadavg(), "rows": table}, indent=1) + "\n")

@@ -344,22 +344,27 @@ class EstimationTranscription:
     def _build(self) -> None:
         self.V = ca.MX.sym("V", self.n_var)
         self.inputs = [self._segment_inputs(s) for s in range(len(self.problem.segments))]
-        g, f = [], 0
-        self.residual_exprs = []
+        self.g, self.f, self.residual_exprs = self.expressions()
+        self.lbg, self.ubg = self._constraint_bounds()
+        self.lbx, self.ubx = self._bounds()
+
+    def expressions(self, interval: ca.Function | None = None) -> tuple[ca.MX, ca.MX, list]:
+        """The NLP's constraints ``g(V)``, objective ``f(V)`` and each segment's residuals,
+        evaluated with ``interval`` (an implementation of :attr:`interval`, e.g. compiled;
+        default :attr:`interval` itself)."""
+        g, f, residuals = [], 0, []
         for s, ix in enumerate(self.seg_index):
             b, N = ix["blocks"], ix["N"]
             blk = {k: ca.reshape(self.V[v.ravel("F").tolist()], *v.shape) for k, v in b.items()}
             th = ca.vertcat(self.V[:self.ng], blk["TH"])
             inp = self.inputs[s]
-            coll, xend, alg, con, res, reg = self.interval.map(N)(
+            coll, xend, alg, con, res, reg = (interval or self.interval).map(N)(
                 blk["X"][:, :-1], blk["XC"], blk["U"], blk["ZC"], ca.repmat(th, 1, N),
                 inp["pf"], inp["h"], inp["y"], inp["wt"], inp["r"])
             g += [ca.vec(coll), ca.vec(blk["X"][:, 1:] - xend), ca.vec(alg), ca.vec(con)]
             f += 0.5 * ca.sumsqr(res) + ca.sum2(reg)
-            self.residual_exprs.append(res)
-        self.g, self.f = ca.vertcat(*g), f
-        self.lbg, self.ubg = self._constraint_bounds()
-        self.lbx, self.ubx = self._bounds()
+            residuals.append(res)
+        return ca.vertcat(*g), f, residuals
 
     def _constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         m, d = self.problem.model, len(self.tau)
@@ -503,12 +508,14 @@ def _local_derivatives(tr: EstimationTranscription, hessian: str) -> dict:
     else:
         hess = sigma * (ca.mtimes(jres.T, jres) + ca.hessian(reg, w)[0])
     args = [w, pf, h, y, wt, r]
-    grad, jac, hess_fn = compiled_all([
+    grad, jac, hess_fn, values = compiled_all([
         ca.Function("fit_grad_interval", args, [ca.gradient(cost, w)]),
         ca.Function("fit_jac_interval", args, [ca.jacobian(c, w)]),
         ca.Function(f"fit_hess_{hessian.replace('-', '_')}_interval", args + [lam, sigma],
-                    [ca.triu(hess)])])
-    return {"grad": grad, "jac": jac, "hess": hess_fn, "dxend": ca.evalf(ca.jacobian(xend, w)),
+                    [ca.triu(hess)]),
+        it], [{}, {}, {}, {"enable_fd": True}])   # see ocp.derivatives.structured_derivatives
+    return {"grad": grad, "jac": jac, "hess": hess_fn, "interval": values,
+            "dxend": ca.evalf(ca.jacobian(xend, w)),
             "jres": ca.Function("fit_jres_interval", args, [jres]),
             "reg_hess": ca.Function("fit_reg_hess_interval", args,
                                     [ca.triu(ca.hessian(reg, w)[0])])}
@@ -533,6 +540,7 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
     (parameter rows and columns summed over intervals)."""
     hessian = hessian or tr.problem.hessian
     loc = _local_derivatives(tr, hessian)
+    g_fast, f_fast, _ = tr.expressions(loc["interval"])
     V, lam_f, lam_g = tr.V, ca.MX.sym("lam_f"), ca.MX.sym("lam_g", tr.n_con)
     jt, jnz, ht, hnz, gt, gnz = [], [], [], [], [], []
     for s, ix in enumerate(tr.seg_index):
@@ -552,7 +560,7 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
         gnz.append(ca.vec(loc["grad"].map(N)(*a)))
     sp_j, perm = _assemble((tr.n_con, tr.n_var), jt)
     jac = ca.Function("fit_jac_g", [V, ca.MX.sym("p", 0)],
-                      [tr.g, ca.MX(sp_j, ca.vertcat(*jnz)[perm.tolist()])], ["x", "p"],
+                      [g_fast, ca.MX(sp_j, ca.vertcat(*jnz)[perm.tolist()])], ["x", "p"],
                       ["g", "jac_g_x"])
     sp_h, S = _assemble_sum((tr.n_var, tr.n_var), np.concatenate([t[0] for t in ht]),
                             np.concatenate([t[1] for t in ht]))
@@ -563,9 +571,12 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
     scatter = ca.DM(ca.Sparsity.triplet(tr.n_var, len(rows), rows.tolist(),
                                         list(range(len(rows)))), 1.0)
     grad = ca.Function("fit_grad_f", [V, ca.MX.sym("p", 0)],
-                       [tr.f, ca.densify(ca.mtimes(scatter, ca.vertcat(*gnz)))], ["x", "p"],
+                       [f_fast, ca.densify(ca.mtimes(scatter, ca.vertcat(*gnz)))], ["x", "p"],
                        ["f", "grad_f_x"])
-    return {"jac_g": jac, "hess_lag": hess, "grad_f": grad, "_local": loc}
+    p0 = ca.MX.sym("p", 0)
+    return {"jac_g": jac, "hess_lag": hess, "grad_f": grad, "_local": loc,
+            "_f": ca.Function("fit_f", [V, p0], [f_fast]),
+            "_g": ca.Function("fit_g", [V, p0], [g_fast])}
 
 
 @dataclass
@@ -645,13 +656,15 @@ class EstimationSolver:
         t0 = time.perf_counter()
         der = estimation_derivatives(tr)
         self._local = der.pop("_local")
+        f, g = (der.pop(k)(tr.V, ca.MX(0, 1)) for k in ("_f", "_g"))   # compiled interval
+        self._exprs = {"x": tr.V, "f": f, "g": g}
         opts = {"ipopt": {**DEFAULT_IPOPT, **(ipopt or {})}, "print_time": False,
                 "calc_lam_p": False, **der}
         self._progress = None
         if progress is not None:
             self._progress = _Progress(tr.n_var, tr.n_con, 0, progress)
             opts["iteration_callback"] = self._progress
-        self.nlp = ca.nlpsol("fit", "ipopt", {"x": tr.V, "f": tr.f, "g": tr.g}, opts)
+        self.nlp = ca.nlpsol("fit", "ipopt", self._exprs, opts)
         self._opts, self._warm_nlp = opts, None
         self.jac_g = der["jac_g"]
         self._grad = lambda v: der["grad_f"](v, ca.DM())[1]
@@ -695,9 +708,7 @@ class EstimationSolver:
         iterations, not a cold solve's."""
         if self._warm_nlp is None:
             opts = dict(self._opts, ipopt={**self._opts["ipopt"], **WARM_IPOPT})
-            tr = self.tr
-            self._warm_nlp = ca.nlpsol("fit_warm", "ipopt", {"x": tr.V, "f": tr.f, "g": tr.g},
-                                       opts)
+            self._warm_nlp = ca.nlpsol("fit_warm", "ipopt", self._exprs, opts)
         return self._warm_nlp
 
     # -- results ------------------------------------------------------------------------------

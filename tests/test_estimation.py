@@ -117,7 +117,8 @@ def test_structured_derivatives_equal_automatic_differentiation(hessian):
     """grad_f, jac_g and (exact) hess_lag assembled from the per-interval blocks, with the
     parameter blocks summed over intervals and segments, equal CasADi's AD of the whole NLP at
     a random point (1e-9 relative: the same arithmetic in another order).  The Gauss-Newton
-    Hessian equals J_r^T J_r of the residual vector (plus the regularisation)."""
+    Hessian equals J_r^T J_r of the residual vector (plus the regularisation).  The objective
+    and constraints of the compiled interval equal the interpreted ones (same code)."""
     segs = [_segment("a", np.linspace(0, 1, 11), 0.1), _segment("b", np.linspace(0, 1, 8), 0.0)]
     tr = EstimationTranscription(_problem(segs, hessian=hessian))
     der = estimation_derivatives(tr)
@@ -142,6 +143,11 @@ def test_structured_derivatives_equal_automatic_differentiation(hessian):
     got = der["hess_lag"](v, e, 0.7, lam)
     assert np.allclose(np.array(ca.densify(got)), np.array(ca.densify(ref)), rtol=1e-9,
                        atol=1e-12)
+    # f and g evaluated with the compiled interval (the NLP's own) equal the interpreted ones
+    f_vm, g_vm = (ca.Function("v", [tr.V], [x])(v) for x in (tr.f, tr.g))
+    for mine, ref in ((der["_f"](v, e), f_vm), (der["_g"](v, e), g_vm),
+                      (der["grad_f"](v, e)[0], f_vm), (der["jac_g"](v, e)[0], g_vm)):
+        assert np.allclose(np.array(mine), np.array(ref), rtol=1e-12, atol=1e-12)
 
 
 def test_gauss_newton_and_exact_hessians_find_the_same_fit():
