@@ -19,7 +19,7 @@ import inspect
 import casadi as ca
 import numpy as np
 
-from ocp.jit import compiled_all
+from ocp.jit import cached_or_compiled, compiled_all
 
 
 def local_layout(tr) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +38,8 @@ def local_layout(tr) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _local_functions(tr, interval: ca.Function) -> dict:
-    """Per-interval constraint Jacobian and Lagrangian Hessian (SX), and the continuity map."""
+    """Per-interval cost gradient, constraint Jacobian and Lagrangian Hessian (SX, compiled),
+    the compiled interval itself, and the continuity map."""
     nx, nu, nz, npar = tr.nx, tr.nu, tr.nz, tr.np
     d = len(tr.grid.tau)
     x0, xc, u = ca.SX.sym("x0", nx), ca.SX.sym("xc", nx, d), ca.SX.sym("u", nu)
@@ -46,16 +47,23 @@ def _local_functions(tr, interval: ca.Function) -> dict:
     r = ca.SX.sym("r", interval.size1_in(6))
     wl = ca.vertcat(x0, ca.vec(xc), u, ca.vec(zc))
     coll, xend, alg, con, cost = interval(x0, xc, u, zc, w, h, r)
-    c = ca.vertcat(ca.vec(coll), ca.vec(alg), ca.vec(con))
-    lam, sigma = ca.SX.sym("lam", c.numel()), ca.SX.sym("sigma")
-    hess = ca.triu(ca.hessian(sigma * cost + ca.dot(lam, c), wl)[0])
+
+    def make() -> list[ca.Function]:
+        c = ca.vertcat(ca.vec(coll), ca.vec(alg), ca.vec(con))
+        lam, sigma = ca.SX.sym("lam", c.numel()), ca.SX.sym("sigma")
+        hess = ca.triu(ca.hessian(sigma * cost + ca.dot(lam, c), wl)[0])
+        return [ca.Function("grad_interval", [wl, w, h, r], [ca.gradient(cost, wl)]),
+                ca.Function("jac_interval", [wl, w, h, r], [ca.jacobian(c, wl)]),
+                ca.Function("hess_interval", [wl, w, h, r, lam, sigma], [hess]),
+                interval]
+    names = ["grad_interval", "jac_interval", "hess_interval", interval.name()]
+    options = [{}, {}, {}, {"enable_fd": True}]       # see structured_derivatives
     recipe = _recipe(interval)
-    grad, jac, hess, values = compiled_all([
-        ca.Function("grad_interval", [wl, w, h, r], [ca.gradient(cost, wl)]),
-        ca.Function("jac_interval", [wl, w, h, r], [ca.jacobian(c, wl)]),
-        ca.Function("hess_interval", [wl, w, h, r, lam, sigma], [hess]),
-        interval], [{}, {}, {}, {"enable_fd": True}],     # see structured_derivatives
-        None if recipe is None else [recipe + part for part in ("grad", "jac", "hess", "g")])
+    if recipe is None:
+        grad, jac, hess, values = compiled_all(make(), options)
+    else:
+        grad, jac, hess, values = cached_or_compiled(
+            names, [recipe + part for part in ("grad", "jac", "hess", "g")], make, options)
     return {
         "grad": grad, "jac": jac, "hess": hess, "interval": values,
         "dxend": ca.evalf(ca.jacobian(xend, wl)),     # constant: xend is linear in wl

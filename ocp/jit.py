@@ -33,6 +33,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 import casadi as ca
 
@@ -97,10 +98,13 @@ def _install(built: Path, target: Path) -> None:
 def _key(f: ca.Function, source: str | None = None) -> str:
     """Cache key of ``f``: its name and a hash of its serialized form (or of ``source``), the
     CasADi version and the compiler flags."""
-    text = f.serialize() if source is None else source
+    return _named_key(f.name(), f.serialize() if source is None else source)
+
+
+def _named_key(name: str, text: str) -> str:
     digest = hashlib.sha256(text.encode() + ca.__version__.encode())
     digest.update(" ".join(FLAGS).encode())
-    return f"{f.name()}_{digest.hexdigest()[:24]}"
+    return f"{name}_{digest.hexdigest()[:24]}"
 
 
 def compiled(f: ca.Function) -> ca.Function:
@@ -169,3 +173,20 @@ def compiled_all(functions: list[ca.Function], options: list[dict] | None = None
         return [ca.external(f.name(), str(t), o) for f, t, o in zip(functions, targets, options)]
     except (OSError, subprocess.CalledProcessError, RuntimeError):
         return list(functions)
+
+
+def cached_or_compiled(names: list[str], sources: list[str], make: Callable[[], list],
+                       options: list[dict] | None = None) -> list[ca.Function]:
+    """Functions ``names`` keyed by ``sources`` (see :func:`compiled_all`): loaded from the cache
+    without forming them when every library is there, else ``make()`` (the Functions, in that
+    order) compiled as :func:`compiled_all` does.  Forming the symbolic derivative blocks of
+    the skid-pad model takes longer than loading them (about 0.25 s of each build)."""
+    options = options or [{}] * len(names)
+    if enabled():
+        targets = [cache_dir() / (_named_key(n, src) + ".so") for n, src in zip(names, sources)]
+        if all(verified(t) for t in targets):
+            try:
+                return [ca.external(n, str(t), o) for n, t, o in zip(names, targets, options)]
+            except RuntimeError:             # not loadable after all: compile it again below
+                pass
+    return compiled_all(make(), options, sources)

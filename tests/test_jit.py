@@ -1,5 +1,6 @@
 """The compiled-code cache: compiled Functions equal the interpreted ones, compile once."""
 
+import os
 import tempfile
 
 import casadi as ca
@@ -137,3 +138,29 @@ def test_derivative_blocks_are_keyed_by_what_makes_them(monkeypatch):
     assert derivatives._recipe(one) != key
     f = _function()
     assert jit._key(f, "a") != jit._key(f, "b") and jit._key(f, "a") != jit._key(f)
+
+
+@pytest.mark.skipif(not jit.enabled(), reason="no C compiler")
+def test_cached_functions_are_loaded_without_being_formed(tmp_path, monkeypatch):
+    """cached_or_compiled forms (and compiles) the Functions only when a library is missing or
+    damaged; otherwise it loads them, with the same outputs (1e-14)."""
+    monkeypatch.setenv("MINTIME_CACHE", str(tmp_path))
+    made = []
+
+    def make():
+        made.append(1)
+        return [_function()]
+    first = jit.cached_or_compiled(["f_test"], ["recipe-1"], make)[0]
+    again = jit.cached_or_compiled(["f_test"], ["recipe-1"], make)[0]
+    assert len(made) == 1
+    x = np.array([0.3, -1.2, 0.5])
+    for a, b in zip(first(x), again(x)):
+        assert np.allclose(np.array(a), np.array(b), rtol=1e-14, atol=1e-14)
+    jit.cached_or_compiled(["f_test"], ["recipe-2"], make)     # another recipe: formed
+    assert len(made) == 2
+    library = tmp_path / (jit._named_key("f_test", "recipe-1") + ".so")
+    damaged = tmp_path / "damaged.part"
+    damaged.write_bytes(b"damaged")
+    os.replace(damaged, library)    # a new file: the loaded one stays mapped (in place: SIGBUS)
+    jit.cached_or_compiled(["f_test"], ["recipe-1"], make)     # damaged: formed, rebuilt
+    assert len(made) == 3
