@@ -15,14 +15,13 @@ number of axes) and ``mintime sweep --report DIR`` (re-plots from the table).
   another first guess (:mod:`mintime.sweep_worker`); it has no time and is not retried on resume.
 - Each case starts from the nearest solved case of the same structure (primal and dual values);
   a worker builds one problem per structure and re-solves it with the case's parameter values.
-- Parallel: one worker with ``workers=1`` runs in this process; more run, where the operating
-  system can fork (Linux, macOS), as single-threaded worker processes forked from this one
-  after it has built the first case's problem (:class:`_Forked`: one IPOPT per core,
-  OMP_NUM_THREADS=1); else, or with ``--scheduler local``, on a dask.distributed
-  ``LocalCluster``; or on the cluster of ``--scheduler ADDRESS`` (its workers must see the same
-  paths: vehicle, tyre and track files).  The parent hands out one case per worker slot at a
-  time, so every case can start from the latest solved neighbour, and is the table's only
-  writer.
+- Parallel: one worker with ``workers=1`` runs in this process; more run, on Linux, as
+  single-threaded worker processes forked from this one after it has built the first case's
+  problem (:class:`_Forked`: one IPOPT per core, OMP_NUM_THREADS=1); elsewhere, or with
+  ``--scheduler local``, on a dask.distributed ``LocalCluster``; or on the cluster of
+  ``--scheduler ADDRESS`` (its workers must see the same paths: vehicle, tyre and track
+  files).  The parent hands out one case per worker slot at a time, so every case can start
+  from the latest solved neighbour, and is the table's only writer.
 """
 
 from __future__ import annotations
@@ -33,6 +32,7 @@ import json
 import logging
 import math
 import os
+import sys
 import time
 import tomllib
 from collections import OrderedDict
@@ -231,11 +231,10 @@ def _exit_with_parent(parent: int) -> None:
 
 def _pool(workers: int, scheduler: str | None, first: Case):
     """The pool for ``workers`` slots: this process, forked workers or a Dask cluster."""
-    import multiprocessing
     if workers == 1 and not scheduler:
         return _Serial()
-    if scheduler is None and "fork" in multiprocessing.get_all_start_methods():
-        return _Forked(workers, first)
+    if scheduler is None and sys.platform.startswith("linux"):
+        return _Forked(workers, first)     # macOS: forking after system libraries is unsafe
     return _Dask(workers, None if scheduler == "local" else scheduler)
 
 
