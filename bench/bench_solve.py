@@ -6,6 +6,10 @@ Usage::
 
     python bench/bench_solve.py [--cases skidpad,compliant,acceleration,fsg] [--repeats 3]
                                 [--threads 1,2] [--solvers ipopt,fatrop] [--out bench/solve.json]
+                                [--ref PATH]
+
+``--ref PATH`` runs a checkout of another commit (``git worktree add PATH COMMIT``) after each
+run of this one, so both see the same phases of the shared host: a before/after in one table.
 
 ``--solvers ipopt,fatrop`` solves each case with both NLP solvers (``mintime solve --solver``);
 fatrop takes open events only, so FSG (a closed lap) is IPOPT's alone.
@@ -88,13 +92,16 @@ def host_speed() -> float:
     return time.perf_counter() - t0
 
 
-def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipopt") -> dict:
+def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipopt",
+            ref: Path | None = None) -> dict:
     """One child run: its JSON plus wall, user and system CPU seconds (``log``: write IPOPT's
     iteration log there and count the inertia corrections)."""
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS=str(threads),
                BENCH_SOLVER=solver)
     if log is not None:
         env["BENCH_IPOPT_LOG"] = str(log)
+    if ref is not None:              # another checkout's packages first on the path
+        env["PYTHONPATH"] = os.pathsep.join([str(ref), env.get("PYTHONPATH", "")])
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, __file__, "--child", case], env=env,
@@ -109,6 +116,15 @@ def measure(case: str, threads: int, log: Path | None = None, solver: str = "ipo
     return row
 
 
+def _print_ref(case: str, ref: Path, rows: list[dict]) -> None:
+    """The reference checkout's figures for ``case`` (median of its interleaved runs)."""
+    med = {k: statistics.median(r[k] for r in rows) for k in
+           ("ipopt_s", "total_s", "iterations", "host_s")}
+    print(f"{case:<13}   ref '{ref}': {med['iterations']:.0f} iterations, IPOPT "
+          f"{med['ipopt_s']:.2f} s, total {med['total_s']:.2f} s, host {med['host_s']:.2f} s, "
+          f"time {rows[0]['time_s']:.4f} s", flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES))
@@ -118,6 +134,9 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--inertia", action="store_true",
                     help="also count IPOPT's inertia corrections (one extra run per case)")
+    ap.add_argument("--ref", type=Path, default=None,
+                    help="a checkout of another commit (git worktree add PATH COMMIT): each run "
+                         "of this code is followed by one of that code, same case and options")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.child:
@@ -142,7 +161,15 @@ def main() -> int:
             try:
                 if solver != "ipopt":
                     measure(case, t, solver=solver)          # its first run, untimed too
-                rows = [measure(case, t, solver=solver) for _ in range(a.repeats)]
+                if a.ref is not None:
+                    measure(case, t, solver=solver, ref=a.ref)     # its cache warmed too
+                    rows, ref_rows = [], []
+                    for _ in range(a.repeats):                    # interleaved: same phases
+                        rows.append(measure(case, t, solver=solver))
+                        ref_rows.append(measure(case, t, solver=solver, ref=a.ref))
+                    _print_ref(case, a.ref, ref_rows)
+                else:
+                    rows = [measure(case, t, solver=solver) for _ in range(a.repeats)]
             except RuntimeError as exc:
                 print(f"{case:<13}{solver:>7}{t:>4}  FAILED: {exc}", flush=True)
                 table.append({"case": case, "solver": solver, "threads": t,
