@@ -45,7 +45,7 @@ import numpy as np
 from ocp.derivatives import _assemble, _scatter
 from ocp.jit import compiled_all
 from ocp.model import Model
-from ocp.solve import DEFAULT_IPOPT, WARM_IPOPT, _Progress, run_ipopt
+from ocp.solve import DEFAULT_IPOPT, WARM_IPOPT, _Progress, ipopt_solver, run_ipopt
 from ocp.transcription import _scales, make_grid
 
 
@@ -664,7 +664,7 @@ class EstimationSolver:
         if progress is not None:
             self._progress = _Progress(tr.n_var, tr.n_con, 0, progress)
             opts["iteration_callback"] = self._progress
-        self.nlp = ca.nlpsol("fit", "ipopt", self._exprs, opts)
+        self.nlp = ipopt_solver("fit", self._exprs, opts)
         self._opts, self._warm_nlp = opts, None
         self.jac_g = der["jac_g"]
         self._grad = lambda v: der["grad_f"](v, ca.DM())[1]
@@ -696,7 +696,7 @@ class EstimationSolver:
 
         def guess():
             return np.clip(tr.initial_guess(), lbx, ubx)
-        _, stats, w = run_ipopt(nlp, args, warm, guess, self._progress)
+        _, stats, w = run_ipopt(nlp, args, warm, guess, self._progress, self._opts["ipopt"])
         w.update(lbx=lbx, ubx=ubx)
         stats["build_time_s"] = self.build_time_s
         return self._result(w, stats, (lbx, ubx))
@@ -708,7 +708,7 @@ class EstimationSolver:
         iterations, not a cold solve's."""
         if self._warm_nlp is None:
             opts = dict(self._opts, ipopt={**self._opts["ipopt"], **WARM_IPOPT})
-            self._warm_nlp = ca.nlpsol("fit_warm", "ipopt", self._exprs, opts)
+            self._warm_nlp = ipopt_solver("fit_warm", self._exprs, opts)
         return self._warm_nlp
 
     # -- results ------------------------------------------------------------------------------

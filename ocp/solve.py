@@ -117,6 +117,17 @@ def _refused(options: dict, detail: str) -> str:
             "(https://coin-or.github.io/Ipopt/OPTIONS.html)")
 
 
+def ipopt_solver(name: str, nlp: dict, opts: dict) -> ca.Function:
+    """``ca.nlpsol(name, 'ipopt', nlp, opts)``; an option IPOPT refuses (an unknown name, a
+    value out of its range; ``opts['ipopt']``) is an :class:`InputError` naming it."""
+    try:
+        return ca.nlpsol(name, "ipopt", nlp, opts)
+    except RuntimeError as exc:
+        if "IPOPT option" not in str(exc) and "Invalid options" not in str(exc):
+            raise
+        raise InputError(_refused(opts.get("ipopt", {}), str(exc).splitlines()[-1])) from None
+
+
 def run_ipopt(nlp: ca.Function, args: dict, warm: dict | None, guess: Callable,
               progress: "_Progress | None", options: dict | None = None
               ) -> tuple[dict, dict, dict]:
@@ -194,12 +205,7 @@ class Solver:
             opts["iteration_callback"] = self._progress
         g = self.derivatives["g"](tr.V, tr.P) if "g" in self.derivatives else tr.g
         nlp = {"x": tr.V, "p": tr.P, "f": tr.f, "g": g}
-        try:
-            self.nlp = ca.nlpsol("mintime", "ipopt", nlp, opts)
-        except RuntimeError as exc:                  # an unknown name or a value out of range
-            if "IPOPT option" not in str(exc) and "Invalid options" not in str(exc):
-                raise
-            raise InputError(_refused(self.ipopt, str(exc).splitlines()[-1])) from None
+        self.nlp = ipopt_solver("mintime", nlp, opts)
         self.build_time_s = time.perf_counter() - t0   # derivatives (compile/load) and nlpsol
 
     def with_options(self, ipopt: dict) -> "Solver":

@@ -354,3 +354,15 @@ def test_a_rate_measurement_fits_the_derivative_and_converges_at_its_order():
 def test_a_rate_must_be_measured():
     with pytest.raises(ValueError, match=r"rates \['q'\] are not among the measured"):
         FitProblem(_rate_model(), [], ("s",), rates=("q",))
+
+
+@pytest.mark.parametrize("option, detail", [({"no_such_option": 1}, "No such IPOPT option"),
+                                            ({"linear_solver": "ma27"}, "cannot load")])
+def test_refused_ipopt_option_of_a_fit_is_named(option, detail):
+    """A fit refuses an IPOPT option it cannot use with the option named, as a solve does
+    (ocp.solve.ipopt_solver, run_ipopt), not a traceback or a count of no iterations."""
+    from mintime.errors import InputError
+    tr = EstimationTranscription(_problem([_segment("a", np.linspace(0, 1, 11), 0.1)]))
+    with pytest.raises(InputError, match=rf"IPOPT refused its options \['{list(option)[0]}'\] "
+                                         rf"\(.*{detail}"):
+        EstimationSolver(tr, option).solve()
