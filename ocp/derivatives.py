@@ -23,14 +23,17 @@ from ocp.jit import cached_or_compiled, compiled_all
 
 
 def local_layout(tr) -> tuple[np.ndarray, np.ndarray]:
-    """Global indices of each interval's variables (N x nw) and constraint rows (N x nc)."""
+    """Global indices of each interval's variables (N x nw) and constraint rows (N x nc).
+
+    Two intervals share a variable where the transcription's :attr:`shared_end` makes the
+    last collocation state of one the first node state of the next."""
     N, d = tr.grid.n_intervals, len(tr.grid.tau)
     idx = tr.split(ca.DM(np.arange(tr.V.numel())))
     X, XC, U, ZC = (np.array(idx[k], dtype=int) for k in ("X", "XC", "U", "ZC"))
     var = [np.concatenate([X[:, k], XC[:, k * d:(k + 1) * d].ravel(order="F"), U[:, k],
                            ZC[:, k * d:(k + 1) * d].ravel(order="F")]) for k in range(N)]
     nx, nz, nh = tr.nx, tr.nz, tr.nh
-    off_alg = nx * N * d + nx * N
+    off_alg = nx * N * d + tr.n_constraint_rows["continuity"]
     off_con = off_alg + nz * N * d
     rows = [np.concatenate([k * d * nx + np.arange(nx * d), off_alg + k * d * nz + np.arange(nz * d),
                             off_con + k * d * nh + np.arange(nh * d)]) for k in range(N)]
@@ -82,22 +85,48 @@ def _recipe(interval: ca.Function) -> str | None:
     return hashlib.sha256(interval.serialize().encode() + code.encode()).hexdigest()
 
 
-def _scatter(block_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray) -> tuple:
-    """Global (row, col) of every nonzero of every interval's block, in mapped order."""
+def _scatter(block_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray,
+             upper: bool = False) -> tuple:
+    """Global (row, col) of every nonzero of every interval's block, in mapped order;
+    ``upper``: of a symmetric block stored as one triangle, mirrored into the upper one."""
     r, c = block_sp.get_triplet()
     r, c = np.array(r, dtype=int), np.array(c, dtype=int)
-    return rows[:, r].ravel(), cols[:, c].ravel()
+    gr, gc = rows[:, r].ravel(), cols[:, c].ravel()
+    return (np.minimum(gr, gc), np.maximum(gr, gc)) if upper else (gr, gc)
 
 
-def _assemble(shape: tuple, parts: list[tuple]) -> tuple[ca.Sparsity, np.ndarray]:
-    """Sparsity of the sum of triplet parts and the permutation of their stacked nonzeros."""
+def _assemble(shape: tuple, parts: list[tuple], add: bool = False
+              ) -> tuple[ca.Sparsity, list[np.ndarray]]:
+    """Sparsity of the sum of triplet parts and, for its k-th nonzero, the positions in the
+    stacked nonzeros of the entries that sum to it: ``terms[j][k]`` (j-th term; the position
+    one past the end, a zero appended, where k has fewer).  Overlaps (two intervals sharing a
+    variable) are summed if ``add``, else an error."""
     rows = np.concatenate([p[0] for p in parts])
     cols = np.concatenate([p[1] for p in parts])
     perm = np.lexsort((rows, cols))
-    sp = ca.Sparsity.triplet(shape[0], shape[1], rows[perm].tolist(), cols[perm].tolist())
-    if sp.nnz() != len(rows):
+    r, c = rows[perm], cols[perm]
+    new = np.ones(len(r), dtype=bool)
+    new[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
+    if not new.all() and not add:
         raise RuntimeError("overlapping derivative blocks: the transcription layout changed")
-    return sp, perm
+    sp = ca.Sparsity.triplet(shape[0], shape[1], r[new].tolist(), c[new].tolist())
+    group = np.cumsum(new) - 1
+    rank = np.arange(len(r)) - np.flatnonzero(new)[group]     # place within its group
+    terms = []
+    for j in range(int(rank.max(initial=0)) + 1):
+        term = np.full(sp.nnz(), len(r))
+        term[group[rank == j]] = perm[rank == j]
+        terms.append(term)
+    return sp, terms
+
+
+def _summed(stacked: ca.MX, terms: list[np.ndarray]) -> ca.MX:
+    """The assembled nonzeros: the sums of ``stacked``'s entries named by :func:`_assemble`."""
+    ext = ca.vertcat(stacked, ca.MX(1, 1))
+    out = ext[terms[0].tolist()]
+    for term in terms[1:]:
+        out += ext[term.tolist()]
+    return out
 
 
 def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
@@ -108,8 +137,8 @@ def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
     off = nx * N * len(tr.grid.tau)
     r_d, c_d = (np.array(a, dtype=int) for a in dxend.sparsity().get_triplet())
     v_d = -np.array(dxend.nonzeros())
-    rows, cols, vals = [], [], []
-    for k in range(N):
+    rows, cols, vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
+    for k in range(N if not tr.shared_end else 0):
         rows += [off + k * nx + np.arange(nx), off + k * nx + r_d]
         cols += [X[:, k + 1], var[k][c_d]]
         vals += [np.ones(nx), v_d]
@@ -149,16 +178,16 @@ def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
     jmap = loc["jac"].map(N)(wl, W, h, r)
     lin_r, lin_c, lin_v = _linear_jacobian(tr, var, loc["dxend"])
     jr, jc = _scatter(loc["jac"].sparsity_out(0), rows, var)
-    sp_j, perm_j = _assemble((tr.g.numel(), V.numel()), [(jr, jc), (lin_r, lin_c)])
-    jnz = ca.vertcat(jmap.nz[:], ca.DM(lin_v))[perm_j.tolist()]
+    sp_j, terms_j = _assemble((tr.g.numel(), V.numel()), [(jr, jc), (lin_r, lin_c)])
+    jnz = _summed(ca.vertcat(jmap.nz[:], ca.DM(lin_v)), terms_j)
     g = tr.constraints(loc["interval"])
     jac = ca.Function("nlp_jac_g", [V, P], [g, ca.MX(sp_j, jnz)], ["x", "p"], ["g", "jac_g_x"])
 
     lam_loc = ca.reshape(lam_g[rows.ravel().tolist()], rows.shape[1], N)
     hmap = loc["hess"].map(N)(wl, W, h, r, lam_loc, ca.repmat(lam_f, 1, N))
-    hr, hc = _scatter(loc["hess"].sparsity_out(0), var, var)
-    sp_h, perm_h = _assemble((V.numel(), V.numel()), [(hr, hc)])
-    hess = ca.Function("nlp_hess_l", [V, P, lam_f, lam_g], [ca.MX(sp_h, hmap.nz[:][perm_h.tolist()])],
+    hr, hc = _scatter(loc["hess"].sparsity_out(0), var, var, upper=True)
+    sp_h, terms_h = _assemble((V.numel(), V.numel()), [(hr, hc)], add=True)
+    hess = ca.Function("nlp_hess_l", [V, P, lam_f, lam_g], [ca.MX(sp_h, _summed(hmap.nz[:], terms_h))],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     return {"jac_g": jac, "hess_lag": hess,
             "grad_f": _gradient(tr, loc["grad"], var, wl, W, h, r),

@@ -42,7 +42,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ocp.derivatives import _assemble, _scatter
+from ocp.derivatives import _assemble, _scatter, _summed
 from ocp.jit import compiled_all
 from ocp.model import Model
 from ocp.solve import DEFAULT_IPOPT, WARM_IPOPT, _Progress, ipopt_solver, run_ipopt
@@ -558,9 +558,9 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
         hnz.append(loc["hess"].map(N)(*a, lam, ca.repmat(lam_f, 1, N)).nz[:])
         gt.append(cols.ravel())
         gnz.append(ca.vec(loc["grad"].map(N)(*a)))
-    sp_j, perm = _assemble((tr.n_con, tr.n_var), jt)
+    sp_j, terms = _assemble((tr.n_con, tr.n_var), jt)
     jac = ca.Function("fit_jac_g", [V, ca.MX.sym("p", 0)],
-                      [g_fast, ca.MX(sp_j, ca.vertcat(*jnz)[perm.tolist()])], ["x", "p"],
+                      [g_fast, ca.MX(sp_j, _summed(ca.vertcat(*jnz), terms))], ["x", "p"],
                       ["g", "jac_g_x"])
     sp_h, S = _assemble_sum((tr.n_var, tr.n_var), np.concatenate([t[0] for t in ht]),
                             np.concatenate([t[1] for t in ht]))
@@ -764,7 +764,7 @@ class EstimationSolver:
             hr, hc = _scatter(loc["reg_hess"].sparsity_out(0), lv, lv)
             ht.append((np.minimum(hr, hc), np.maximum(hr, hc)))
             hv.append(np.array(loc["reg_hess"].map(N)(*a).nonzeros()))
-        sp, perm = _assemble((off, tr.n_var), jt)
+        sp, (perm,) = _assemble((off, tr.n_var), jt)       # no overlaps: one term each
         J = ca.DM(sp, np.concatenate(jv)[perm])
         sp_h, S = _assemble_sum((tr.n_var, tr.n_var), np.concatenate([t[0] for t in ht]),
                                 np.concatenate([t[1] for t in ht]))

@@ -190,6 +190,8 @@ class Solver:
         self._out = self._output_function()
         if solver == "fatrop":
             from ocp.fatrop import StageNLP
+            if tr.shared_end:                   # fatrop's stages need the gap rows
+                self.tr = tr = Transcription(tr.problem, shared_end=False)
             self.derivatives, self._progress = derivatives, None
             self.nlp = StageNLP(tr, self.ipopt)
             self.build_time_s = time.perf_counter() - t0

@@ -153,13 +153,22 @@ def interval_function(model: Model, tau: np.ndarray,
 class Transcription:
     """The NLP of a :class:`Problem`: decision variables, constraints, bounds, initial guess.
 
-    Decision vector (all scaled): states at the mesh nodes ``X`` (nx x N+1), states at the
-    collocation points ``XC`` (nx x N d), controls ``U`` (nu x N), algebraics ``ZC`` (nz x N d).
+    Blocks (all scaled): states at the mesh nodes ``X`` (nx x N+1), states at the collocation
+    points ``XC`` (nx x N d), controls ``U`` (nu x N), algebraics ``ZC`` (nz x N d).
     The NLP parameter is the model's physical parameter vector (stage parameters excluded from its
     effect: they are set per collocation point from ``problem.stage``).
+
+    ``shared_end`` (default: whenever the scheme's last collocation point is the interval's end,
+    as Radau's is): the state at an interval's last collocation point IS the state at the next
+    mesh node, one decision variable, so the continuity rows ``X_k+1 = xend_k`` and their
+    variables are not in the NLP (Radau IIA's stage value at ``tau = 1`` is the step's result;
+    Hairer & Wanner, *Solving ODEs II*, IV.5).  The skid-pad NLP loses a fifth of its variables
+    and an eighth of its rows; :meth:`split` still gives the full ``XC`` block (its last column
+    of each interval read from ``X``), so nothing outside the layout sees the difference.
+    ``False`` keeps them apart (fatrop's stage structure needs the gap rows).
     """
 
-    def __init__(self, problem: Problem):
+    def __init__(self, problem: Problem, shared_end: bool | None = None):
         self.problem = pb = problem
         m = pb.model
         self.grid = make_grid(pb.mesh, pb.degree, pb.scheme)
@@ -167,26 +176,51 @@ class Transcription:
         self.np = len(m.parameters)
         self.nh = len(m.constraints)
         N, d = self.grid.n_intervals, len(self.grid.tau)
+        at_end = bool(self.grid.tau[-1] == 1.0)
+        if shared_end and not at_end:
+            raise ValueError(f"shared_end needs a scheme whose last collocation point is the "
+                             f"interval's end ('radau'), not {pb.scheme!r}")
+        self.shared_end = at_end if shared_end is None else bool(shared_end)
         self.shapes = {"X": (self.nx, N + 1), "XC": (self.nx, N * d), "U": (self.nu, N),
                        "ZC": (self.nz, N * d)}
-        self.V = ca.MX.sym("V", sum(a * b for a, b in self.shapes.values()))
+        self.index = self._layout()
+        self.V = ca.MX.sym("V", 1 + max(int(a.max(initial=-1)) for a in self.index.values()))
         self.P = ca.MX.sym("P", self.np)
         self._check_problem()
         self._build()
 
     # -- layout -------------------------------------------------------------------------------
+    def _layout(self) -> dict[str, np.ndarray]:
+        """Index into the decision vector of every entry of every block (shape :attr:`shapes`).
+
+        Stored in order ``X``, ``XC``, ``U``, ``ZC``, column-major; with :attr:`shared_end` only
+        the first d - 1 collocation columns of each interval are stored, the last one is the
+        next node's ``X``."""
+        N, d, nx = self.grid.n_intervals, len(self.grid.tau), self.nx
+        index, start = {}, 0
+        for key, (r, c) in self.shapes.items():
+            stored = N * (d - 1) if key == "XC" and self.shared_end else c
+            index[key] = start + np.arange(r * stored).reshape(r, stored, order="F")
+            start += r * stored
+        if self.shared_end:
+            own = index["XC"].reshape(nx, N, d - 1)
+            xc = np.concatenate([own, index["X"][:, 1:, None]], axis=2)
+            index["XC"] = xc.reshape(nx, N * d)
+        return index
+
     def split(self, v):
         """Split a (numeric or symbolic) decision vector into its named blocks."""
-        out, i = {}, 0
-        for key, (r, c) in self.shapes.items():
-            out[key] = ca.reshape(v[i:i + r * c], r, c)
-            i += r * c
-        return out
+        return {key: ca.reshape(v[idx.ravel(order="F").tolist()], *idx.shape)
+                for key, idx in self.index.items()}
 
     def join(self, blocks: dict[str, np.ndarray]) -> np.ndarray:
-        """Inverse of :meth:`split` for numeric blocks (column-major, as CasADi)."""
-        return np.concatenate([np.asarray(blocks[k], dtype=float).reshape(-1, order="F")
-                               for k in self.shapes])
+        """Inverse of :meth:`split` for numeric blocks (column-major, as CasADi).  Where two
+        blocks name one variable (:attr:`shared_end`), the node's ``X`` value is taken."""
+        out = np.empty(self.V.numel())
+        for key in ("XC", "U", "ZC", "X"):
+            out[self.index[key].ravel(order="F")] = \
+                np.asarray(blocks[key], dtype=float).reshape(-1, order="F")
+        return out
 
     def _check_problem(self) -> None:
         m, pb = self.problem.model, self.problem
@@ -225,7 +259,8 @@ class Transcription:
         h = ca.DM(np.diff(self.grid.mesh)).T
         r = ca.repmat(self.weights, 1, N)
         sx = _scales(m.states)
-        lbg = [np.zeros(self.nx * N * d), np.zeros(self.nx * N), np.zeros(self.nz * N * d)]
+        n_cont = 0 if self.shared_end else self.nx * N
+        lbg = [np.zeros(self.nx * N * d), np.zeros(n_cont), np.zeros(self.nz * N * d)]
         ubg = list(lbg)
         if m.constraints:
             lo = np.array([c.lb / c.scale for c in m.constraints])
@@ -244,12 +279,12 @@ class Transcription:
             ca.sum2(cost)
         self.g = self.constraints()
         self.lbg, self.ubg = np.concatenate(lbg), np.concatenate(ubg)
-        self.n_constraint_rows = {"collocation": self.nx * N * d, "continuity": self.nx * N}
+        self.n_constraint_rows = {"collocation": self.nx * N * d, "continuity": n_cont}
         self.lbx, self.ubx = self._bounds()
 
     def constraints(self, interval: ca.Function | None = None) -> ca.MX:
-        """The NLP's constraint vector ``g(V, P)``: collocation, continuity, algebraic and path
-        rows of every interval, then the periodicity rows.
+        """The NLP's constraint vector ``g(V, P)``: collocation, continuity (unless
+        :attr:`shared_end`), algebraic and path rows of every interval, then the periodicity rows.
 
         ``interval`` is an implementation of :attr:`interval` to evaluate them with (the same
         Function compiled, :func:`ocp.derivatives.structured_derivatives`); default
@@ -261,7 +296,9 @@ class Transcription:
         F = (interval or self.interval).map(N)
         coll, xend, alg, con, _ = F(b["X"][:, :-1], b["XC"], b["U"], b["ZC"],
                                     self._stage_matrix(), h, ca.repmat(self.weights, 1, N))
-        g = [ca.vec(coll), ca.vec(b["X"][:, 1:] - xend), ca.vec(alg), ca.vec(con)]
+        g = [ca.vec(coll), ca.vec(alg), ca.vec(con)]
+        if not self.shared_end:
+            g.insert(1, ca.vec(b["X"][:, 1:] - xend))
         for name in pb.periodic:
             i = pb.model.index("states", name)
             g.append(b["X"][i, -1] - b["X"][i, 0])

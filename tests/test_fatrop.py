@@ -33,9 +33,11 @@ def test_fatrop_and_ipopt_reach_the_same_optimum(transcription):
     """Both converge to tol 1e-8 on the same NLP from the same guess: the objective agrees to
     1e-7 relative and the speed trace to 1e-4 m/s (the solvers' tolerances, with margin), and
     fatrop's multipliers, mapped back to the transcription's order, satisfy IPOPT's sign
-    convention (the same duals to 1e-3 of their largest)."""
-    a = Solver(transcription).solve()
-    b = Solver(transcription, solver="fatrop").solve()
+    convention (the same duals to 1e-3 of their largest).  fatrop needs the gap rows of the
+    transcription without the shared end state: it builds that one itself, so IPOPT solves
+    the same here."""
+    a = Solver(Transcription(transcription.problem, shared_end=False)).solve()
+    b = Solver(transcription, solver="fatrop").solve()   # keeps the gap rows itself
     assert a.stats["success"] and b.stats["success"]
     assert b.stats["objective"] == pytest.approx(a.stats["objective"], rel=1e-7)
     np.testing.assert_allclose(b.channels["v_x"], a.channels["v_x"], atol=1e-4)

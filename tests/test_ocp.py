@@ -91,13 +91,16 @@ def test_weighted_objective_buys_a_run_up_on_the_circle():
     assert sol.elapsed(0.0, pb.mesh[-1]) > steady
 
 
-@pytest.mark.parametrize("scheme", ["radau", "legendre"])
-def test_structured_derivatives_equal_automatic_ones(scheme):
+@pytest.mark.parametrize("scheme, shared_end", [("radau", True), ("radau", False),
+                                                ("legendre", False)])
+def test_structured_derivatives_equal_automatic_ones(scheme, shared_end):
     """The per-interval Jacobian and Hessian blocks, scattered into the NLP matrices, equal
     CasADi's automatic differentiation of the whole NLP at a random point (to round-off, 1e-9
     relative): an independent check of the block layout, including the linear continuity and
-    periodicity rows.  The constraints evaluated with the compiled interval equal CasADi's
-    virtual machine on the transcription's own expression (same code, so to round-off)."""
+    periodicity rows, and, with Radau's end state shared by two intervals, of the Hessian
+    entries the two intervals sum.  The constraints evaluated with the compiled interval equal
+    CasADi's virtual machine on the transcription's own expression (same code, so to
+    round-off)."""
     import casadi as ca
 
     from ocp.derivatives import structured_derivatives
@@ -105,7 +108,8 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
     pb = _circle_problem(1.5, 9.125, 1.5, 12, scheme)
     pb.regularisation = {"a_y": 0.3}       # a non-zero cost gradient and Hessian
     pb.objective_weight = lambda s: np.where(s < 20.0, 1.0, 0.3)    # weighted elapsed time
-    tr = Transcription(pb)
+    tr = Transcription(pb, shared_end=shared_end)
+    assert tr.shared_end == shared_end
     funs = structured_derivatives(tr, tr.interval)
     rng = np.random.default_rng(1)
     v = rng.uniform(0.5, 1.5, tr.V.numel())
@@ -123,6 +127,34 @@ def test_structured_derivatives_equal_automatic_ones(scheme):
                        (g, g_vm), (funs["g"](v, p), g_vm)):     # g: compiled interval
         mine, auto = np.array(ca.densify(mine)), np.array(ca.densify(auto))
         assert np.allclose(mine, auto, rtol=1e-9, atol=1e-9 * np.abs(auto).max())
+
+
+def test_shared_end_state_is_the_same_nlp_with_fewer_variables():
+    """Radau's last collocation point is the interval's end: sharing that state with the next
+    node removes nx N variables and the nx N continuity rows, and changes nothing else.  Both
+    layouts reach the same optimum (objective 1e-8 relative, states 1e-6: IPOPT's tol 1e-8 on
+    scaled variables) and the same multipliers of the rows they share (2e-3 of the largest:
+    measured 4e-4; the optimum is degenerate, the lane bound active at every point, so IPOPT's
+    final barrier, not the NLP, fixes the last digits of the multipliers);
+    the layout maps a full vector back unchanged (:meth:`join` of :meth:`split`)."""
+    import casadi as ca
+
+    pb = _circle_problem(1.5, 9.125, 1.5, 30)
+    a, b = Transcription(pb, shared_end=True), Transcription(pb, shared_end=False)
+    N, nx, d = 30, a.nx, 3
+    assert b.V.numel() - a.V.numel() == nx * N and b.g.numel() - a.g.numel() == nx * N
+    sa, sb = solve(a), solve(b)
+    assert sa.stats["success"] and sb.stats["success"]
+    assert sa.stats["objective"] == pytest.approx(sb.stats["objective"], rel=1e-8)
+    for name in ("v_x", "n", "xi", "t"):
+        np.testing.assert_allclose(sa[name], sb[name], atol=1e-6 * max(1, np.abs(sb[name]).max()))
+    la, lb = sa.warm["lam_g"], np.delete(sb.warm["lam_g"], np.s_[nx * N * d:nx * N * (d + 1)])
+    assert np.max(np.abs(la - lb)) < 2e-3 * np.max(np.abs(lb))
+    v = np.random.default_rng(0).normal(size=a.V.numel())
+    blocks = {k: np.array(x) for k, x in a.split(ca.DM(v)).items()}
+    np.testing.assert_array_equal(a.join(blocks), v)
+    with pytest.raises(ValueError, match="shared_end needs a scheme whose last collocation"):
+        Transcription(_circle_problem(1.5, 9.125, 1.5, 30, "legendre"), shared_end=True)
 
 
 class _Terminal(io.StringIO):
