@@ -23,6 +23,7 @@ from mintime import __version__, report
 from mintime import run as runner
 from mintime.errors import InputError, MintimeError, SolveError
 from mintime.run import RunResult
+from ocp.solve import FALLBACK_NAME
 from tracks.events import get_event
 from vehicle import model as vehicle_model
 from vehicle.context import G
@@ -276,8 +277,7 @@ def format_table(result: RunResult, out_dir: Path, info: dict) -> str:
     if fallback:
         first = fallback["first"]
         rows.append(("", f"(first attempt {first['status']} after {first['iterations']} "
-                         "iterations: solved again with the adaptive barrier, "
-                         "mu_strategy adaptive)", 2))
+                         f"iterations: solved again with {FALLBACK_NAME})", 2))
     mirror = stats.get("mirror") or {}
     if mirror.get("resolved"):
         kept = "kept" if mirror["improved"] else "not better, first kept"

@@ -15,7 +15,7 @@ from mintime.errors import InputError, SolveError
 from mintime.guess import mirrored, speed_profile
 from ocp.model import Model
 from ocp.solution import Solution
-from ocp.solve import FALLBACK_IPOPT, Solver
+from ocp.solve import FALLBACK_IPOPT, FALLBACK_NAME, Solver
 from ocp.transcription import Problem, Transcription
 from tracks.events import Event
 from vehicle.context import G
@@ -23,16 +23,26 @@ from vehicle.model import build_spatial
 from vehicle.parameters import VehicleSpec
 from vehicle.symmetry import mirror
 
-# Default intervals of the two events: the time changes by < 0.1 % from N to 2N (tests).  The
-# skid-pad 60 -> 120: 0.067 % (40 -> 80: 0.080 %, but no fewer iterations, so no faster).  The
-# acceleration 20 -> 40: 0.015 % (30 -> 60: 0.002 %, 15 -> 30: 0.021 %); at 20, 31 iterations
-# and 0.41-0.46 s against 40 and 0.77-0.84 s at 30 (interleaved, 2026-12-17).
+# Default intervals of the two events: the time changes by < 0.1 % from N to 2N (tests).  At
+# :data:`DEGREE` 2 the skid-pad 60 -> 120: 0.018 % (the whole run 0.084 %), the acceleration
+# 20 -> 40: 0.011 % (2026-12-17; at degree 3 0.067 % and 0.015 %).
 DEFAULT_INTERVALS = {"skidpad": 60, "acceleration": 20}
 # m per mesh interval on other tracks, chosen by convergence (issue 10): doubling the mesh from
-# this spacing changes the lap time by < 0.1 % with a margin of 2 or more (bench/bench_mesh.py:
-# FSG 154 -> 308 intervals 0.033 %, the R 4.5 m hairpin test track 93 -> 186 0.030 %; TUM's
-# handling track and berlin_2018 3 m -> 1 m 0.015 % and 0.0002 %); the old 1 m cost 2-3 x more.
+# this spacing changes the lap time by < 0.1 % with a margin of 2 or more (bench/bench_mesh.py,
+# degree 2: FSG 154 -> 308 intervals 0.025 %, the R 4.5 m hairpin test track 93 -> 186 0.012 %;
+# at degree 3 0.033 % and 0.030 %, TUM's handling track and berlin_2018 3 m -> 1 m 0.015 % and
+# 0.0002 %); the old 1 m cost 2-3 x more.
 DEFAULT_SPACING = 2.0
+# Collocation degree (Radau IIA, order 2 d - 1) of the events.  The optimum is not smooth (piece-
+# wise constant input rates, pedals switching, curvature jumping at the skid-pad's and tracks'
+# breakpoints), so a higher order buys no accuracy per collocation point there (the h-method
+# argument: Betts, *Practical Methods for Optimal Control*, 2nd ed., ch. 4.7): at the default
+# meshes degree 2 is as close to the converged time as degree 3 (skid-pad score 0.05 % against
+# 0.09 % from its 240-interval value, FSG lap 17.1949 against 17.2035 s with 17.1993 at twice
+# the mesh) and each iteration costs half (its interval blocks are two thirds the size): skid-pad
+# 1.29 against 2.18 s, acceleration 0.36 against 0.68 s, FSG 2.85 against 5.55 s in one phase of
+# the host (2026-12-17).  Degree 1 (implicit Euler) is 0.2-0.3 % off at twice the mesh.
+DEGREE = 2
 # Regularisation of the driver's input rates [s]: w * mean((rate / scale)^2) is added to the
 # elapsed time.  Small enough to change the time by < 0.01 % (checked in tests), large enough to
 # remove the chattering of inputs that do not affect the time (e.g. braking while off throttle).
@@ -185,7 +195,7 @@ def timed_weight(event: Event, untimed_weight: float):
 
 
 def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int,
-                 untimed_weight: float = 1.0) -> Problem:
+                 untimed_weight: float = 1.0, degree: int = DEGREE) -> Problem:
     """The minimum-time problem of ``event`` for the car ``spec``.
 
     The objective is the elapsed time of the whole run with the time outside the timed segments
@@ -211,6 +221,7 @@ def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int,
         regularisation=dict(RATE_WEIGHTS), lagrange={"pedal_overlap": OVERLAP_WEIGHT},
         guess=_guess(event, spec, GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])),
         objective_weight=None if untimed_weight == 1.0 else timed_weight(event, untimed_weight),
+        degree=degree,
     )
 
 
@@ -296,7 +307,7 @@ def _failure_hint(sol: Solution, max_time: float) -> str:
         return (f"the solve ran past --max-time {max_time:g} s. Give a larger --max-time, or "
                 "fewer --intervals for a first look; if the iterations were not progressing, "
                 "check the vehicle file for an implausible value")
-    tried = " (the adaptive-barrier fallback was tried too)" if "fallback" in sol.stats else ""
+    tried = f" (the fallback, {FALLBACK_NAME}, was tried too)" if "fallback" in sol.stats else ""
     return (f"no strategy converged{tried}. Check the vehicle file for an implausible value "
             "(e.g. too little grip, power or steering lock for the event's tightest corner), "
             "switch effects off in [effects] to find the cause, or try a different --intervals "
@@ -306,7 +317,7 @@ def _failure_hint(sol: Solution, max_time: float) -> str:
 def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=None,
         ipopt: dict | None = None, start: Solution | None = None,
         untimed_weight: float = 1.0, max_time: float = MAX_TIME_S,
-        fallback: bool = True, solver: str = "ipopt") -> RunResult:
+        fallback: bool = True, solver: str = "ipopt", degree: int = DEGREE) -> RunResult:
     """Solve ``event`` for ``spec``; raise :class:`SolveError` if IPOPT did not converge.
 
     ``start``: an earlier solution of the same event to start from (e.g. the rigid car's for the
@@ -315,6 +326,7 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     solve [s].  ``fallback``: after a first attempt that does not converge, solve again with
     :data:`ocp.solve.FALLBACK_IPOPT` (recorded in ``solution.stats['fallback']``; IPOPT only).
     ``solver``: ``'ipopt'`` or ``'fatrop'`` (:mod:`ocp.fatrop`; ``max_time`` does not apply).
+    ``degree``: the collocation degree (:data:`DEGREE`).
     ``timings``: ``build_s`` everything before IPOPT starts (model, transcription, compiling or
     loading the derivatives), ``solve_s`` IPOPT, ``total_s`` the whole call.
     """
@@ -330,7 +342,7 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
     t0 = time.perf_counter()
     n = intervals or default_intervals(event)
     model = build_spatial(spec)
-    problem = make_problem(event, spec, model, n, untimed_weight)
+    problem = make_problem(event, spec, model, n, untimed_weight, degree)
     ipopt = {"max_wall_time": float(max_time), **(ipopt or {})}
     if start is not None:
         problem.guess = guess_from(start)
@@ -342,8 +354,7 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
             sol.stats["status"] not in NO_RETRY:
         if progress is not None:
             progress.write(f"  IPOPT: {sol.stats['status']} after {sol.stats['iterations']} "
-                           "iterations; solving again with the adaptive barrier "
-                           "(mu_strategy adaptive)\n")
+                           f"iterations; solving again with {FALLBACK_NAME}\n")
         sol = _fallback(nlp, sol)
         build_s += sol.stats["fallback"]["build_time_s"]
     if sol.stats["success"] and event.mirror is not None:

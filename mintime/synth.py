@@ -140,6 +140,13 @@ def _sampled(ch: dict, t_end: float, gyros: bool = False) -> dict:
     return out
 
 
+# Collocation degree of the minimum-time runs that are replayed: the replay follows the input
+# trace between the collocation points open loop, and a run at the limit drifts from a sparse
+# trace (at the events' degree 2 the acceleration replay passes 5 m/s at 0.86 s instead of near
+# 0.5 s); degree 3 gives three input samples per interval, as the shipped logs were made.
+REPLAY_DEGREE = 3
+
+
 def _min_time_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None):
     """The minimum-time run of ``manoeuvre`` replayed by IDAS from the event's start."""
     from mintime import run as runner
@@ -148,7 +155,7 @@ def _min_time_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None):
     from vehicle.model import build_vehicle
 
     event = get_event(manoeuvre)
-    sol = runner.run(event, spec, intervals).solution
+    sol = runner.run(event, spec, intervals, degree=REPLAY_DEGREE).solution
     inputs = sim.DriverInputs(sol["t"], {k: sol[k] for k in sim.INPUTS})
     model = build_vehicle(spec)
     x, y, psi = (float(v[0]) for v in event.line.pose(np.array([0.0])))

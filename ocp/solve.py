@@ -52,10 +52,15 @@ WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-7,
               "warm_start_slack_bound_push": WARM_PUSH}
 
 # The second strategy, tried when the first ends without converging (see mintime.run): the
-# adaptive barrier (quality-function mu oracle, Nocedal, Waechter & Waltz 2009) lets mu rise again
-# after a step into a poorly conditioned region instead of pressing on at a fixed mu; it is slower
-# on the regular cases (see above) but recovers the few the monotone barrier loses.
-FALLBACK_IPOPT = {"mu_strategy": "adaptive"}
+# monotone barrier from a ten times smaller mu, which keeps the first iterates nearer the guess
+# and takes another path through the barrier problems.  The adaptive barrier (Nocedal, Waechter &
+# Waltz 2009), the fallback while the events were collocated at degree 3, ends in a poorer local
+# optimum at degree 2 (acceleration at 30 intervals: 4.072 against 3.783 s, Solve_Succeeded) and
+# takes 2-9 x the iterations; mu_init 1e-3 reaches the default's optimum on the acceleration at
+# 20, 30 and 40 intervals, FSG at 103 and 154 and the skid-pad (0.015 %) (2026-12-17).
+FALLBACK_IPOPT = {"mu_init": 1e-3}
+# How the fallback is named in messages, tables and summary.json.
+FALLBACK_NAME = "a smaller first barrier, mu_init 1e-3"
 
 # Threads of the BLAS / OpenMP runtime in casadi's MUMPS: 1 unless the user set them.  On these
 # banded KKT systems extra threads give the same wall time and spin: ~6 s of system CPU per 8 s

@@ -13,12 +13,14 @@ from vehicle.context import G
 from vehicle.model import load
 
 # Regression values of the default car (vehicle/data/default_car.toml, fs_10in.tir) at the
-# default meshes, measured on 2026-12-13.  Tolerance 5e-4 relative (~2 ms): IPOPT converges to
-# 1e-8, so different BLAS/compilers move the result by < 1e-5; any change of the model or the
-# transcription that matters to an engineer moves it by more.
-SKIDPAD_S = 4.71268
-SKIDPAD_LAPS_S = {"right lap": 4.71488, "left lap": 4.71048}
-ACCELERATION_S = 3.7841         # default mesh 20 intervals since 2026-12-17 (30: 3.7835)
+# default meshes, measured on 2026-12-13, collocated at degree 2 since 2026-12-17 (degree 3:
+# skid-pad 4.71268 s, laps 4.71488 / 4.71048 s, acceleration 3.7841 s; the skid-pad's converged
+# score, at 240 intervals, is 4.7082-4.7086 s).  Tolerance 5e-4 relative (~2 ms): IPOPT
+# converges to 1e-8, so different BLAS/compilers move the result by < 1e-5; any change of the
+# model or the transcription that matters to an engineer moves it by more.
+SKIDPAD_S = 4.71067
+SKIDPAD_LAPS_S = {"right lap": 4.71284, "left lap": 4.70850}
+ACCELERATION_S = 3.7839         # default mesh 20 intervals since 2026-12-17 (30: 3.7834)
 REGRESSION_RTOL = 5e-4
 
 
@@ -168,5 +170,9 @@ def test_closed_track_from_csv_is_a_periodic_lap(spec, tmp_path):
     sol = result.solution
     v = sol["speed"]
     assert (v.max() - v.min()) / v.mean() < 5e-3
-    driven = np.trapezoid((1 - sol["n"] / 25.0) / np.cos(sol["xi"]), sol.s)   # left turn
+    # the driven length over the whole lap: the collocation points leave out [0, first point),
+    # which periodicity closes with the last point one lap back
+    ds = (1 - sol["n"] / 25.0) / np.cos(sol["xi"])                      # left turn
+    s = np.concatenate([[sol.s[-1] - sol.mesh[-1]], sol.s])
+    driven = np.trapezoid(np.concatenate([[ds[-1]], ds]), s)
     assert result.elapsed_time == pytest.approx(driven / v.mean(), rel=5e-3)

@@ -107,16 +107,16 @@ def test_fallback_recovers_and_is_reported(monkeypatch, spec, accel_reference):
     strategy (here given room to converge), which reaches the same optimum as an ordinary solve
     (1e-6 relative: both converge to tol 1e-8); the progress stream, the table and summary.json
     say so."""
-    monkeypatch.setattr(runner, "FALLBACK_IPOPT", {"mu_strategy": "adaptive", "max_iter": 1000})
+    monkeypatch.setattr(runner, "FALLBACK_IPOPT", {**runner.FALLBACK_IPOPT, "max_iter": 1000})
     monkeypatch.setitem(ocp.solve.DEFAULT_IPOPT, "max_iter", 5)
     stream = io.StringIO()
     result = run(acceleration(), spec, 30, progress=stream)
-    assert "solving again with the adaptive barrier" in stream.getvalue()
+    assert "solving again with a smaller first barrier, mu_init 1e-3" in stream.getvalue()
     info = report.summary(result)
     assert "first attempt Maximum_Iterations_Exceeded" in format_table(result, Path("x"), info)
     fb = json.loads(json.dumps(info))["solver_fallback"]          # JSON-serialisable
     assert fb["first"]["status"] == "Maximum_Iterations_Exceeded" and fb["success"]
-    assert fb["first"]["iterations"] == 5 and fb["options"]["mu_strategy"] == "adaptive"
+    assert fb["first"]["iterations"] == 5 and fb["options"]["mu_init"] == 1e-3
     assert result.elapsed_time == pytest.approx(accel_reference.elapsed_time, rel=1e-6)
 
 
@@ -128,8 +128,8 @@ def test_failure_after_fallback_hint(monkeypatch, spec):
     """When both strategies fail the message says the fallback was tried and does not send the
     user to more --intervals first."""
     monkeypatch.setitem(ocp.solve.DEFAULT_IPOPT, "max_iter", 2)
-    with pytest.raises(SolveError, match=r"no strategy converged \(the adaptive-barrier "
-                                         r"fallback was tried too\)") as err:
+    with pytest.raises(SolveError, match=r"no strategy converged \(the fallback, a smaller "
+                                         r"first barrier, mu_init 1e-3, was tried too\)") as err:
         run(acceleration(), spec, 10)
     assert not str(err.value).split("Hint: ")[1].startswith("try more")
 
