@@ -120,9 +120,10 @@ def _assemble(shape: tuple, parts: list[tuple], add: bool = False
     return sp, terms
 
 
-def _summed(stacked: ca.MX, terms: list[np.ndarray]) -> ca.MX:
-    """The assembled nonzeros: the sums of ``stacked``'s entries named by :func:`_assemble`."""
-    ext = ca.vertcat(stacked, ca.MX(1, 1))
+def _summed(stacked, terms: list[np.ndarray]):
+    """The assembled nonzeros: the sums of ``stacked``'s entries (MX or DM) named by
+    :func:`_assemble`."""
+    ext = ca.vertcat(stacked, 0)
     out = ext[terms[0].tolist()]
     for term in terms[1:]:
         out += ext[term.tolist()]
@@ -138,7 +139,7 @@ def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
     r_d, c_d = (np.array(a, dtype=int) for a in dxend.sparsity().get_triplet())
     v_d = -np.array(dxend.nonzeros())
     rows, cols, vals = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0)]
-    for k in range(N if not tr.shared_end else 0):
+    for k in range(N) if not tr.shared_end else ():       # shared: no continuity rows
         rows += [off + k * nx + np.arange(nx), off + k * nx + r_d]
         cols += [X[:, k + 1], var[k][c_d]]
         vals += [np.ones(nx), v_d]

@@ -237,18 +237,6 @@ def measured_value_function(model: Model, tau: np.ndarray, measured: tuple[str, 
                        ["xc", "u", "zc", "p", "h"], ["y"])
 
 
-def _assemble_sum(shape: tuple, rows: np.ndarray, cols: np.ndarray) -> tuple:
-    """Sparsity of a matrix given by triplets that may repeat, and the 0/1 matrix summing the
-    stacked triplet values into its nonzeros (column-major order)."""
-    key = cols.astype(np.int64) * shape[0] + rows
-    uniq, inverse = np.unique(key, return_inverse=True)
-    sp = ca.Sparsity.triplet(shape[0], shape[1], (uniq % shape[0]).tolist(),
-                             (uniq // shape[0]).tolist())
-    S = ca.DM(ca.Sparsity.triplet(len(uniq), len(rows), inverse.tolist(),
-                                  list(range(len(rows)))), 1.0)
-    return sp, S
-
-
 class EstimationTranscription:
     """The NLP of a :class:`FitProblem`: decision variables, constraints, bounds, derivatives.
 
@@ -562,10 +550,9 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
     jac = ca.Function("fit_jac_g", [V, ca.MX.sym("p", 0)],
                       [g_fast, ca.MX(sp_j, _summed(ca.vertcat(*jnz), terms))], ["x", "p"],
                       ["g", "jac_g_x"])
-    sp_h, S = _assemble_sum((tr.n_var, tr.n_var), np.concatenate([t[0] for t in ht]),
-                            np.concatenate([t[1] for t in ht]))
+    sp_h, terms_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
     hess = ca.Function("fit_hess_l", [V, ca.MX.sym("p", 0), lam_f, lam_g],
-                       [ca.MX(sp_h, ca.mtimes(S, ca.vertcat(*hnz)))],
+                       [ca.MX(sp_h, _summed(ca.vertcat(*hnz), terms_h))],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     rows = np.concatenate(gt)
     scatter = ca.DM(ca.Sparsity.triplet(tr.n_var, len(rows), rows.tolist(),
@@ -766,9 +753,8 @@ class EstimationSolver:
             hv.append(np.array(loc["reg_hess"].map(N)(*a).nonzeros()))
         sp, (perm,) = _assemble((off, tr.n_var), jt)       # no overlaps: one term each
         J = ca.DM(sp, np.concatenate(jv)[perm])
-        sp_h, S = _assemble_sum((tr.n_var, tr.n_var), np.concatenate([t[0] for t in ht]),
-                                np.concatenate([t[1] for t in ht]))
-        R = ca.DM(sp_h, ca.mtimes(S, ca.DM(np.concatenate(hv))))
+        sp_h, terms_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
+        R = ca.DM(sp_h, _summed(ca.DM(np.concatenate(hv)), terms_h))
         return J, R + R.T - ca.diag(ca.diag(R))
 
     def _theta_indices(self) -> np.ndarray:
