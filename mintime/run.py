@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -61,6 +62,10 @@ MIRROR_TOL = 1e-2
 # scalings (the shipped tyre peaks near 1.4 with the default car's loads).
 GUESS_MU = 1.4
 
+# The nominal car of the graded mesh (:func:`mesh_density`): an FS car's grip and top speed; its
+# speed floor keeps a standing start's density finite (the first metres are graded apart).
+MESH_MU, MESH_V_MAX, MESH_V_MIN = 1.4, 30.0, 3.0
+
 
 @dataclass
 class RunResult:
@@ -81,8 +86,33 @@ def default_intervals(event: Event) -> int:
     return DEFAULT_INTERVALS.get(event.name) or max(50, int(event.line.length / DEFAULT_SPACING))
 
 
+def mesh_density(event: Event, s: np.ndarray) -> np.ndarray:
+    """Relative node density of the mesh at ``s`` [m]: ``(v_max / v(s))^q`` with ``q`` the
+    event's ``mesh_grading`` and ``v`` the point-mass speed profile (:mod:`mintime.guess`) of a
+    nominal car (:data:`MESH_MU`, :data:`MESH_V_MAX`; not the car being solved, so that every
+    case of a sweep shares one mesh) on the curvature smoothed over 1.5 m, at least
+    :data:`MESH_V_MIN`."""
+    if event.mesh_grading == 0.0:
+        return np.ones_like(s)
+    line = event.line
+    grid = np.linspace(0.0, line.length, 4001)
+    kappa = _smooth(grid, line.curvature(grid), 1.5, line.closed)
+    v0 = 0.0 if event.start == "standing" else event.v_start
+    v = speed_profile(grid, kappa, MESH_MU, v0, MESH_V_MAX, line.closed)
+    return np.interp(s, grid, (MESH_V_MAX / np.maximum(v, MESH_V_MIN)) ** event.mesh_grading)
+
+
+def _graded(a: float, b: float, n: int, cum: Callable) -> np.ndarray:
+    """``n`` intervals on [a, b] with equal shares of the density integral ``cum`` (nodes a to
+    b, b excluded)."""
+    grid = np.linspace(a, b, 64 * n + 1)
+    c = cum(grid)
+    return np.interp(np.linspace(c[0], c[-1], n + 1)[:-1], c, grid)
+
+
 def make_mesh(event: Event, intervals: int) -> np.ndarray:
-    """Mesh of about ``intervals`` intervals with nodes on every breakpoint of the event.
+    """Mesh of about ``intervals`` intervals with nodes on every breakpoint of the event, spaced
+    by :func:`mesh_density` (evenly in ``s`` unless the event grades its mesh).
 
     For a standing start the first 5 m are graded geometrically from 2 mm, where the speed grows
     like sqrt(s) and the time integrand 1/v is singular.
@@ -91,10 +121,16 @@ def make_mesh(event: Event, intervals: int) -> np.ndarray:
         raise InputError(f"--intervals {intervals} is too few; use at least 10")
     length = event.line.length
     knots = sorted({0.0, length, *[b for b in event.breakpoints if 0.0 < b < length]})
+    fine = np.linspace(0.0, length, 8001)
+    dens = mesh_density(event, fine)
+    total = np.concatenate([[0.0], np.cumsum((dens[1:] + dens[:-1]) / 2 * np.diff(fine))])
+
+    def cum(x):
+        return np.interp(x, fine, total)
     pieces = []
     for a, b in zip(knots[:-1], knots[1:]):
-        n = max(1, int(round(intervals * (b - a) / length)))
-        pieces.append(np.linspace(a, b, n + 1)[:-1])
+        n = max(1, int(round(intervals * (cum(b) - cum(a)) / total[-1])))
+        pieces.append(_graded(a, b, n, cum))
     mesh = np.concatenate(pieces + [[length]])
     if event.start == "standing":
         head = min(5.0, mesh[-1] / 4)

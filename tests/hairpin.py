@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tracks.events import Event, TimedSegment
+from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment
 from tracks.reference import ReferenceLine, Segment
 
 HAIRPIN_RADIUS = 4.5   # m, centreline
@@ -40,4 +40,4 @@ def hairpin_event(radius: float = HAIRPIN_RADIUS) -> Event:
     joins = np.cumsum([s.length for s in segs])[:-1]
     return Event("hairpin", line, (TimedSegment("lap", 0.0, line.length),), "sum", "periodic",
                  tuple(joins), f"closed test track with a R {radius:g} m hairpin "
-                 f"({line.length:.1f} m)")
+                 f"({line.length:.1f} m)", mesh_grading=TRACK_MESH_GRADING)

@@ -20,22 +20,23 @@ from mintime import report
 from mintime.cli import format_table, main
 from mintime.errors import InputError, SolveError
 from mintime.run import run
-from tracks.events import acceleration, get_event
+from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment, acceleration, get_event
 from vehicle.model import load
 
 sys.path.insert(0, str(Path(__file__).parent))
-from hairpin import HAIRPIN_RADIUS, hairpin_event  # noqa: E402
+from hairpin import HAIRPIN_RADIUS, hairpin_event, hairpin_segments  # noqa: E402
 
 FSG = Path("/work/shared/data/tracks/fssim/FSG.yaml")
-# FSG lap of the default car at 260 intervals (bench/bench_mesh.py, 2026-12-16: 80-260 intervals
-# all within 0.085 % of it; solved here it would cost ~10 s of the CI budget).
+# FSG lap of the default car at 260 intervals (bench/bench_mesh.py, degree 2, graded mesh,
+# 2026-12-23: 80-308 intervals all within 0.022 % of it; solved here it would cost ~10 s of the
+# CI budget).
 FSG_FINE_S = 17.1976
-# The hairpin track's lap at 180, 220 and 260 intervals alike (bench/bench_mesh.py hairpin,
-# 2026-12-16; 80-260 intervals within 0.059 %).
+# The hairpin track's lap at 220 and 260 intervals alike (bench/bench_mesh.py hairpin, degree 2,
+# graded mesh, 2026-12-23; 80-260 intervals within 0.057 %).
 HAIRPIN_FINE_S = 12.4982
 
 # Mesh convergence: the time changes by < 0.1 % between meshes from 80 to 260 intervals (the
-# criterion of issue 10; measured: FSG within 0.085 %, the hairpin track within 0.059 %).
+# criterion of issue 10; measured: FSG within 0.022 %, the hairpin track within 0.057 %).
 MESH_RTOL = 1e-3
 
 
@@ -81,6 +82,58 @@ def test_hairpin_track_geometry():
     assert psi[1] - psi[0] == pytest.approx(2 * np.pi, abs=1e-9)
     s = np.linspace(0, line.length, 5001)
     assert 1 / np.abs(line.curvature(s)).max() == pytest.approx(HAIRPIN_RADIUS)
+
+
+# ------------------------------------------------------------------------ the graded mesh
+def test_graded_mesh_equidistributes_the_density():
+    """Within each piece between breakpoints every interval of a track's mesh holds the same
+    share of ``mesh_density`` (integrated here afresh by the trapezoid rule on 200 points per
+    interval: within 1 %, the trapezoid error on the density's kinks), and the breakpoints are
+    nodes."""
+    ev = hairpin_event()
+    mesh = runner.make_mesh(ev, 93)
+    assert set(ev.breakpoints) <= set(mesh.tolist())
+    knots = [0.0, *ev.breakpoints, ev.line.length]
+    for a, b in zip(knots[:-1], knots[1:]):
+        nodes = mesh[(mesh >= a) & (mesh <= b)]
+        shares = [np.trapezoid(runner.mesh_density(ev, x), x)
+                  for x in (np.linspace(lo, hi, 200) for lo, hi in zip(nodes[:-1], nodes[1:]))]
+        assert np.ptp(shares) <= 0.01 * np.mean(shares), (a, b)
+
+
+def test_mesh_density_in_the_hairpin():
+    """In the middle of the R 4.5 m hairpin (14 m of constant radius: the 1.5 m smoothing does
+    not reach it) the nominal car corners at the friction limit, v = sqrt(mu g R) (course notes,
+    steady cornering), so the density is (v_max / sqrt(mu g R))^q (1e-3: the speed profile's
+    4001-point grid), and the nodes there are closer than on the straights by about that."""
+    ev = hairpin_event()
+    pieces = np.cumsum([0.0, *(seg.length for seg in hairpin_segments())])
+    apex = (pieces[3] + pieces[4]) / 2
+    v = np.sqrt(runner.MESH_MU * 9.81 * HAIRPIN_RADIUS)
+    expected = (runner.MESH_V_MAX / v) ** TRACK_MESH_GRADING
+    assert runner.mesh_density(ev, np.array([apex]))[0] == pytest.approx(expected, rel=1e-3)
+    h = np.diff(runner.make_mesh(ev, 93))
+    assert h.max() / h.min() == pytest.approx(expected, rel=0.15)     # straights below v_max
+
+
+def test_events_keep_an_even_mesh():
+    """The skid-pad and the acceleration do not grade their meshes: even spacing within each
+    piece (beyond the acceleration's graded first metres)."""
+    for ev in (get_event("skidpad"), acceleration()):
+        assert ev.mesh_grading == 0.0
+        mesh = runner.make_mesh(ev, runner.default_intervals(ev))
+        knots = [0.0, *ev.breakpoints, ev.line.length]
+        for a, b in zip(knots[:-1], knots[1:]):
+            h = np.diff(mesh[(mesh >= max(a, 10.0)) & (mesh <= b)])
+            assert h.size == 0 or np.ptp(h) < 1e-9, (ev.name, a, b)
+
+
+@pytest.mark.parametrize("q", [-0.1, 1.5])
+def test_mesh_grading_out_of_range(q):
+    line = hairpin_event().line
+    with pytest.raises(InputError, match=r"mesh_grading .* must lie in \[0, 1\]"):
+        Event("x", line, (TimedSegment("lap", 0.0, line.length),), "sum", "periodic", (), "x",
+              mesh_grading=q)
 
 
 def test_hairpin_default_mesh_is_converged(spec):

@@ -98,6 +98,11 @@ class Event:
         ``(segment_a, segment_b, run_up)``: two timed segments that are mirror images of each
         other (y -> -y), each preceded by a run-up of ``run_up`` [m] that is also mirrored (the
         skid-pad's right and left laps, each after an untimed lap on the same circle).
+    mesh_grading : float
+        Exponent ``q`` of the mesh's node density, proportional to ``v(s)^-q`` with ``v`` a
+        nominal car's point-mass speed on the line (``mintime.run.mesh_density``): 0 spaces the
+        nodes evenly in ``s``, 1 evenly in time.  Track files use :data:`TRACK_MESH_GRADING`;
+        the skid-pad (nearly constant speed) and the acceleration (graded at its start) 0.
     """
 
     name: str
@@ -109,6 +114,7 @@ class Event:
     description: str
     v_start: float | None = None
     mirror: tuple[str, str, float] | None = None
+    mesh_grading: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "timed", tuple(self.timed))
@@ -126,6 +132,9 @@ class Event:
                              f"(start {self.start!r}, v_start {self.v_start})")
         if self.mirror is not None:
             self._check_mirror(where)
+        if not 0.0 <= self.mesh_grading <= 1.0:
+            raise InputError(f"{where}: mesh_grading {self.mesh_grading!r} must lie in [0, 1] "
+                             "(0: nodes even in distance, 1: even in time)")
 
     def timed_mask(self, s) -> np.ndarray:
         """Whether each distance ``s`` [m] lies in a timed segment (ends included)."""
@@ -251,6 +260,14 @@ def acceleration(length: float = ACCEL_LENGTH, staging: float = ACCEL_STAGING) -
 
 
 # ----------------------------------------------------------------------------- track files
+# Mesh grading of track files: node density ~ v^-1/2, between even in distance and even in time.
+# On FSG the lap time over 15 meshes of 80-308 intervals spread 0.132 % with even nodes, 0.040 %
+# with these, 0.099 % with nodes even in time (q = 1) (bench/bench_mesh.py, degree 2,
+# 2026-12-23): the slow corners, where most of the lap's time is spent and the inputs change
+# fastest, get up to twice the nodes of the straights.
+TRACK_MESH_GRADING = 0.5
+
+
 def track_event(path: str | Path, closed: bool | None = None, name: str | None = None) -> Event:
     """Event of a track file: the whole line timed, score 'sum', periodic when closed.
 
@@ -263,7 +280,8 @@ def track_event(path: str | Path, closed: bool | None = None, name: str | None =
     start = "periodic" if line.closed else "standing"
     kind = "closed lap" if line.closed else "open line"
     return Event(line.name, line, (TimedSegment("lap" if line.closed else "run", 0.0, line.length),),
-                 "sum", start, (), f"track file {Path(path).name}: {kind} of {line.length:.1f} m")
+                 "sum", start, (), f"track file {Path(path).name}: {kind} of {line.length:.1f} m",
+                 mesh_grading=TRACK_MESH_GRADING)
 
 
 _EVENTS: dict[str, Callable[..., Event]] = {
