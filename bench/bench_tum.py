@@ -12,7 +12,11 @@ Nothing is fetched at run time.  Setup, once (TUM's code needs numpy < 1.24; it 
     git clone https://github.com/TUMFTM/global_racetrajectory_optimization PATH
     python3 -m venv /tmp/tum-venv
     /tmp/tum-venv/bin/pip install "numpy<1.24" "casadi==3.8.2" scipy matplotlib \\
-        trajectory_planning_helpers==0.76 scikit-learn quadprog==0.1.12
+        scikit-learn quadprog==0.1.12
+    /tmp/tum-venv/bin/pip install --no-deps trajectory_planning_helpers==0.76
+
+(``--no-deps``: trajectory_planning_helpers 0.76 pins quadprog 0.1.7, whose source build fails
+with today's compilers; 0.1.12 has wheels and the same API.)
 
 The runs are interleaved (TUM, mintime, TUM, ...) and each tool is in its own process, so they
 share the machine's load alike; medians are printed.  The two cars differ (TUM: a 1200 kg race

@@ -252,7 +252,7 @@ class Solver:
         U = np.repeat(b["U"], d, axis=1)
         for i, var in enumerate(m.controls):
             ch[var.name] = U[i]
-        W = np.array(ca.Function("w", [tr.P], [tr._stage_matrix()])(p))
+        W = tr.stage_values(p)
         fmap, names = self._out
         outs = fmap(b["XC"], U, b["ZC"], W)
         outs = outs if isinstance(outs, (list, tuple)) else [outs]

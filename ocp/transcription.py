@@ -247,6 +247,20 @@ class Transcription:
                 rows.append(ca.repmat(self.P[i], 1, len(s)))
         return ca.vertcat(*rows)
 
+    def stage_values(self, p: np.ndarray) -> np.ndarray:
+        """:meth:`_stage_matrix` in numbers for the parameter vector ``p`` (np x N d); the
+        stage rows are evaluated once and kept."""
+        if not hasattr(self, "_stage_rows"):
+            s = self.grid.colloc.reshape(-1)
+            self._stage_rows = {i: np.asarray(self.problem.stage[v.name](s), float)
+                                for i, v in enumerate(self.problem.model.parameters)
+                                if v.name in self.problem.stage}
+        p = np.asarray(p, float).ravel()
+        W = np.repeat(p[:, None], self.grid.colloc.size, axis=1)
+        for i, row in self._stage_rows.items():
+            W[i] = row
+        return W
+
     def _build(self) -> None:
         pb, m = self.problem, self.problem.model
         N, d = self.grid.n_intervals, len(self.grid.tau)

@@ -175,3 +175,17 @@ def test_progress_display(stream_type):
         assert text.count("\r") == its + 1 and text.count("\n") == 1   # IPOPT calls at it 0 too
     else:
         assert "\r" not in text and text.count("\n") == (its + 1) // 10
+
+
+def test_stage_values_equal_the_symbolic_stage_matrix():
+    """``Transcription.stage_values(p)`` (numbers, used for the output channels) equals the
+    symbolic stage matrix the NLP is built with, evaluated at the same ``p`` (to round-off), on
+    a stage parameter that varies along the mesh."""
+    import casadi as ca
+    pb = _circle_problem(1.5, 9.125, 1.5, 12)
+    pb.stage = {"kappa": lambda s: 0.1 + 0.01 * np.sin(s)}
+    tr = Transcription(pb)
+    p = np.linspace(1.0, 2.0, tr.P.numel())
+    expected = np.array(ca.Function("w", [tr.P], [tr._stage_matrix()])(p))
+    assert np.allclose(tr.stage_values(p), expected, rtol=0, atol=1e-14)
+    assert np.ptp(tr.stage_values(p)[pb.model.index("parameters", "kappa")]) > 0.01

@@ -23,6 +23,8 @@ relaxation lengths (:func:`_relaxed`; eight states, so it has its own candidate 
 
 from __future__ import annotations
 
+import hashlib
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -96,17 +98,38 @@ V_MIN = 1.0   # m/s, floor of the slip denominators
 
 def check(values: dict, where: str, overrides: dict | None = None) -> None:
     """Read the .tir file and fill the defaults that come from it."""
-    tir = read_tir(Path(values["tyre_file"]), overrides)
-    mf = MagicFormula(tir)
+    path = Path(values["tyre_file"])
+    stiffness, unloaded, nominal, tir_path = _tyre_figures(path, _file_stamp(path),
+                                                           tuple(sorted((overrides or {}).items())))
     if values.get("tyre_vertical_stiffness") is None:
-        if mf.vertical_stiffness is None:
-            raise InputError(f"{where}: tyre file '{tir.path}' has no VERTICAL_STIFFNESS; add it "
+        if stiffness is None:
+            raise InputError(f"{where}: tyre file '{tir_path}' has no VERTICAL_STIFFNESS; add it "
                              "or give tyres.tyre_vertical_stiffness [N/m]")
-        values["tyre_vertical_stiffness"] = float(mf.vertical_stiffness)
+        values["tyre_vertical_stiffness"] = stiffness
     if values.get("tyre_radius") is None:
-        values["tyre_radius"] = mf.unloaded_radius - mf.nominal_load / \
-            values["tyre_vertical_stiffness"]
-    _check_derived(values, where, tir.path)
+        values["tyre_radius"] = unloaded - nominal / values["tyre_vertical_stiffness"]
+    _check_derived(values, where, tir_path)
+
+
+def _file_stamp(path: Path) -> str | None:
+    """The SHA-256 of the file's bytes (not its time stamp: a file rewritten within the clock's
+    tick keeps it), None if it cannot be read (:func:`read_tir` then says why)."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+@lru_cache(maxsize=32)
+def _tyre_figures(path: Path, stamp: str | None, overrides: tuple) -> tuple:
+    """The .tir figures a vehicle file's defaults come from: vertical stiffness (None if the file
+    has none), unloaded radius, nominal load, the file's path.  Cached per file content (its
+    ``stamp``): a sweep validates every case's car, and each would read and check the file
+    again (0.2 s per 20 cases)."""
+    tir = read_tir(path, dict(overrides))
+    mf = MagicFormula(tir)
+    stiffness = None if mf.vertical_stiffness is None else float(mf.vertical_stiffness)
+    return stiffness, float(mf.unloaded_radius), float(mf.nominal_load), tir.path
 
 
 def _check_derived(values: dict, where: str, tir_path: Path) -> None:
