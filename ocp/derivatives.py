@@ -95,12 +95,52 @@ def _scatter(block_sp: ca.Sparsity, rows: np.ndarray, cols: np.ndarray,
     return (np.minimum(gr, gc), np.maximum(gr, gc)) if upper else (gr, gc)
 
 
+# Above this many entries summing to one nonzero, :class:`Summation` sums by a sparse 0/1 matrix
+# instead of gathers: a fit's global parameters appear in every interval's Hessian block (1 550
+# terms on a 63 s log), and one gather per term cost 40 s of building (O(terms x nonzeros)).
+MAX_GATHERS = 4
+
+
+class Summation:
+    """How stacked triplet values sum into the nonzeros of an assembled sparsity
+    (:func:`_assemble`): the stacked entry ``order[i]`` goes to nonzero ``target[i]``."""
+
+    def __init__(self, target: np.ndarray, order: np.ndarray, nnz: int):
+        self.target, self.order, self.nnz = target, order, nnz
+        self.size = len(order)
+        first = np.ones(len(target), dtype=bool)
+        first[1:] = target[1:] != target[:-1]
+        self.rank = np.arange(len(target)) - np.flatnonzero(first)[target]   # place in its sum
+        self.terms = int(self.rank.max(initial=0)) + 1
+
+    @property
+    def permutation(self) -> np.ndarray:
+        """The stacked position of every nonzero (one entry each: no overlaps)."""
+        if self.terms != 1:
+            raise RuntimeError("overlapping derivative blocks have no permutation")
+        return self.order
+
+    def __call__(self, stacked):
+        """The assembled nonzeros of ``stacked`` (MX or DM column): a gather per term, or one
+        sparse product when more than :data:`MAX_GATHERS` entries share a nonzero."""
+        if self.terms > MAX_GATHERS:
+            S = ca.DM(ca.Sparsity.triplet(self.nnz, self.size, self.target.tolist(),
+                                          self.order.tolist()), 1.0)
+            return ca.mtimes(S, stacked)
+        ext = ca.vertcat(stacked, 0)
+        out = None
+        for j in range(self.terms):
+            term = np.full(self.nnz, self.size)         # one past the end: the appended zero
+            term[self.target[self.rank == j]] = self.order[self.rank == j]
+            out = ext[term.tolist()] if out is None else out + ext[term.tolist()]
+        return out
+
+
 def _assemble(shape: tuple, parts: list[tuple], add: bool = False
-              ) -> tuple[ca.Sparsity, list[np.ndarray]]:
-    """Sparsity of the sum of triplet parts and, for its k-th nonzero, the positions in the
-    stacked nonzeros of the entries that sum to it: ``terms[j][k]`` (j-th term; the position
-    one past the end, a zero appended, where k has fewer).  Overlaps (two intervals sharing a
-    variable) are summed if ``add``, else an error."""
+              ) -> tuple[ca.Sparsity, Summation]:
+    """Sparsity of the sum of triplet parts and the :class:`Summation` of their stacked values
+    into its nonzeros.  Overlaps (two intervals sharing a variable) are summed if ``add``, else
+    an error."""
     rows = np.concatenate([p[0] for p in parts])
     cols = np.concatenate([p[1] for p in parts])
     perm = np.lexsort((rows, cols))
@@ -110,24 +150,7 @@ def _assemble(shape: tuple, parts: list[tuple], add: bool = False
     if not new.all() and not add:
         raise RuntimeError("overlapping derivative blocks: the transcription layout changed")
     sp = ca.Sparsity.triplet(shape[0], shape[1], r[new].tolist(), c[new].tolist())
-    group = np.cumsum(new) - 1
-    rank = np.arange(len(r)) - np.flatnonzero(new)[group]     # place within its group
-    terms = []
-    for j in range(int(rank.max(initial=0)) + 1):
-        term = np.full(sp.nnz(), len(r))
-        term[group[rank == j]] = perm[rank == j]
-        terms.append(term)
-    return sp, terms
-
-
-def _summed(stacked, terms: list[np.ndarray]):
-    """The assembled nonzeros: the sums of ``stacked``'s entries (MX or DM) named by
-    :func:`_assemble`."""
-    ext = ca.vertcat(stacked, 0)
-    out = ext[terms[0].tolist()]
-    for term in terms[1:]:
-        out += ext[term.tolist()]
-    return out
+    return sp, Summation(np.cumsum(new) - 1, perm, sp.nnz())
 
 
 def _linear_jacobian(tr, var: np.ndarray, dxend: ca.DM) -> tuple:
@@ -179,16 +202,16 @@ def structured_derivatives(tr, interval: ca.Function) -> dict[str, ca.Function]:
     jmap = loc["jac"].map(N)(wl, W, h, r)
     lin_r, lin_c, lin_v = _linear_jacobian(tr, var, loc["dxend"])
     jr, jc = _scatter(loc["jac"].sparsity_out(0), rows, var)
-    sp_j, terms_j = _assemble((tr.g.numel(), V.numel()), [(jr, jc), (lin_r, lin_c)])
-    jnz = _summed(ca.vertcat(jmap.nz[:], ca.DM(lin_v)), terms_j)
+    sp_j, sum_j = _assemble((tr.g.numel(), V.numel()), [(jr, jc), (lin_r, lin_c)])
+    jnz = sum_j(ca.vertcat(jmap.nz[:], ca.DM(lin_v)))
     g = tr.constraints(loc["interval"])
     jac = ca.Function("nlp_jac_g", [V, P], [g, ca.MX(sp_j, jnz)], ["x", "p"], ["g", "jac_g_x"])
 
     lam_loc = ca.reshape(lam_g[rows.ravel().tolist()], rows.shape[1], N)
     hmap = loc["hess"].map(N)(wl, W, h, r, lam_loc, ca.repmat(lam_f, 1, N))
     hr, hc = _scatter(loc["hess"].sparsity_out(0), var, var, upper=True)
-    sp_h, terms_h = _assemble((V.numel(), V.numel()), [(hr, hc)], add=True)
-    hess = ca.Function("nlp_hess_l", [V, P, lam_f, lam_g], [ca.MX(sp_h, _summed(hmap.nz[:], terms_h))],
+    sp_h, sum_h = _assemble((V.numel(), V.numel()), [(hr, hc)], add=True)
+    hess = ca.Function("nlp_hess_l", [V, P, lam_f, lam_g], [ca.MX(sp_h, sum_h(hmap.nz[:]))],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     return {"jac_g": jac, "hess_lag": hess,
             "grad_f": _gradient(tr, loc["grad"], var, wl, W, h, r),

@@ -42,7 +42,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from ocp.derivatives import _assemble, _scatter, _summed
+from ocp.derivatives import _assemble, _scatter
 from ocp.jit import compiled_all
 from ocp.model import Model
 from ocp.solve import DEFAULT_IPOPT, WARM_IPOPT, _Progress, ipopt_solver, run_ipopt
@@ -546,13 +546,13 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
         hnz.append(loc["hess"].map(N)(*a, lam, ca.repmat(lam_f, 1, N)).nz[:])
         gt.append(cols.ravel())
         gnz.append(ca.vec(loc["grad"].map(N)(*a)))
-    sp_j, terms = _assemble((tr.n_con, tr.n_var), jt)
+    sp_j, sum_j = _assemble((tr.n_con, tr.n_var), jt)
     jac = ca.Function("fit_jac_g", [V, ca.MX.sym("p", 0)],
-                      [g_fast, ca.MX(sp_j, _summed(ca.vertcat(*jnz), terms))], ["x", "p"],
+                      [g_fast, ca.MX(sp_j, sum_j(ca.vertcat(*jnz)))], ["x", "p"],
                       ["g", "jac_g_x"])
-    sp_h, terms_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
+    sp_h, sum_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
     hess = ca.Function("fit_hess_l", [V, ca.MX.sym("p", 0), lam_f, lam_g],
-                       [ca.MX(sp_h, _summed(ca.vertcat(*hnz), terms_h))],
+                       [ca.MX(sp_h, sum_h(ca.vertcat(*hnz)))],
                        ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
     rows = np.concatenate(gt)
     scatter = ca.DM(ca.Sparsity.triplet(tr.n_var, len(rows), rows.tolist(),
@@ -751,10 +751,10 @@ class EstimationSolver:
             hr, hc = _scatter(loc["reg_hess"].sparsity_out(0), lv, lv)
             ht.append((np.minimum(hr, hc), np.maximum(hr, hc)))
             hv.append(np.array(loc["reg_hess"].map(N)(*a).nonzeros()))
-        sp, (perm,) = _assemble((off, tr.n_var), jt)       # no overlaps: one term each
-        J = ca.DM(sp, np.concatenate(jv)[perm])
-        sp_h, terms_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
-        R = ca.DM(sp_h, _summed(ca.DM(np.concatenate(hv)), terms_h))
+        sp, sums = _assemble((off, tr.n_var), jt)           # no overlaps: one term each
+        J = ca.DM(sp, np.concatenate(jv)[sums.permutation])
+        sp_h, sum_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
+        R = ca.DM(sp_h, sum_h(ca.DM(np.concatenate(hv))))
         return J, R + R.T - ca.diag(ca.diag(R))
 
     def _theta_indices(self) -> np.ndarray:

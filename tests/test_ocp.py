@@ -189,3 +189,29 @@ def test_stage_values_equal_the_symbolic_stage_matrix():
     expected = np.array(ca.Function("w", [tr.P], [tr._stage_matrix()])(p))
     assert np.allclose(tr.stage_values(p), expected, rtol=0, atol=1e-14)
     assert np.ptp(tr.stage_values(p)[pb.model.index("parameters", "kappa")]) > 0.01
+
+
+@pytest.mark.parametrize("gathers", [1, 4, 100])
+def test_summation_of_repeated_triplets(monkeypatch, gathers):
+    """``ocp.derivatives._assemble(add=True)`` sums entries that fall on one nonzero -- some
+    here 30 times over, like a fit's global parameter over every interval -- by gathers or,
+    beyond ``MAX_GATHERS`` terms, by a sparse 0/1 product: both equal numpy's unbuffered
+    ``np.add.at`` into a dense matrix (to round-off, 1e-12), as DM and as MX."""
+    import casadi as ca
+    import ocp.derivatives as der
+    monkeypatch.setattr(der, "MAX_GATHERS", gathers)
+    rng = np.random.default_rng(7)
+    parts = [(rng.integers(0, 6, 40), rng.integers(0, 5, 40)) for _ in range(3)]
+    parts.append((np.zeros(30, int), np.zeros(30, int)))          # one nonzero 30 times
+    values = rng.normal(size=sum(len(r) for r, _ in parts))
+    dense = np.zeros((6, 5))
+    np.add.at(dense, (np.concatenate([r for r, _ in parts]),
+                      np.concatenate([c for _, c in parts])), values)
+    sp, sums = der._assemble((6, 5), parts, add=True)
+    assert sums.terms > 30
+    assert np.allclose(np.array(ca.DM(sp, sums(ca.DM(values)))), dense, atol=1e-12)
+    x = ca.MX.sym("x", len(values))
+    f = ca.Function("f", [x], [ca.MX(sp, sums(x))])
+    assert np.allclose(np.array(f(values)), dense, atol=1e-12)
+    with pytest.raises(RuntimeError, match="overlapping derivative blocks"):
+        der._assemble((6, 5), parts)

@@ -149,6 +149,28 @@ def test_hairpin_default_mesh_is_converged(spec):
     assert min(a.solution["v_x"]) > 5.0
 
 
+def test_fsg_coarse_meshes_are_converged(spec):
+    """The coarsest mesh of the sweep and the one that was worst on even nodes (110 intervals,
+    -0.109 % of the fine time, outside MESH_RTOL) converge without the fallback to the fine
+    time within MESH_RTOL on the graded mesh."""
+    for n in (80, 110):
+        a = run(get_event(str(FSG)), spec, n, fallback=False)
+        assert a.elapsed_time == pytest.approx(FSG_FINE_S, rel=MESH_RTOL), n
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("track", ["fsg", "hairpin"])
+def test_mesh_sweep_80_to_260_intervals(spec, track):
+    """Issue 10's whole sweep (about a minute each on one core, so long, not in CI): every mesh
+    from 80 to 260 intervals converges without the fallback, to the fine time within
+    MESH_RTOL (measured: FSG within 0.022 %, the hairpin track within 0.057 %)."""
+    ev, fine = (get_event(str(FSG)), FSG_FINE_S) if track == "fsg" else \
+        (hairpin_event(), HAIRPIN_FINE_S)
+    for n in range(80, 261, 20):
+        a = run(ev, spec, n, fallback=False)
+        assert a.elapsed_time == pytest.approx(fine, rel=MESH_RTOL), n
+
+
 # ------------------------------------------------------------------------ the fallback
 @pytest.fixture(scope="module")
 def accel_reference(spec):
