@@ -142,6 +142,22 @@ def test_tyre_file_lacking_section(tmp_path):
         load_with(tmp_path, "tyre_file", f'tyre_file = "{tir.as_posix()}"')
 
 
+def test_tyre_file_rewritten_in_place_is_read_again(tmp_path):
+    """The .tir figures are cached per file content, not per path or time stamp: a copy
+    rewritten at once with another UNLOADED_RADIUS (same length, so the same size and
+    possibly the same mtime) moves the loaded radius by exactly the change (radius =
+    UNLOADED_RADIUS - FNOMIN / VERTICAL_STIFFNESS, the defaults' rule)."""
+    tir = tmp_path / "copy.tir"
+    text = TIR.read_text()
+    assert "UNLOADED_RADIUS          = 0.2032 " in text
+    tir.write_text(text)
+    car = lambda: load_with(tmp_path, "tyre_file", f'tyre_file = "{tir.as_posix()}"')  # noqa: E731
+    before = car()["tyre_radius"]
+    tir.write_text(text.replace("UNLOADED_RADIUS          = 0.2032 ",
+                                "UNLOADED_RADIUS          = 0.2132 "))
+    assert car()["tyre_radius"] == pytest.approx(before + 0.01, abs=1e-12)
+
+
 def test_with_values_validates():
     """Overrides go through the same checks as the file."""
     spec = load()

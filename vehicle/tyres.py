@@ -33,6 +33,7 @@ from mintime.errors import InputError
 from vehicle.candidates import (FAST_STEP_STEER, HARD_BRAKING, PANIC_BRAKING, STEADY_CIRCLE,
                                 Candidate)
 from vehicle.context import LEFT, WHEELS, Context, smooth_max
+from vehicle.files import MAX_BYTES
 from vehicle.parameters import Param
 from vehicle.ranges import RANGES
 from vehicle.tyre import MagicFormula, read_tir
@@ -98,9 +99,10 @@ V_MIN = 1.0   # m/s, floor of the slip denominators
 
 def check(values: dict, where: str, overrides: dict | None = None) -> None:
     """Read the .tir file and fill the defaults that come from it."""
-    path = Path(values["tyre_file"])
-    stiffness, unloaded, nominal, tir_path = _tyre_figures(path, _file_stamp(path),
-                                                           tuple(sorted((overrides or {}).items())))
+    path, extra = Path(values["tyre_file"]), tuple(sorted((overrides or {}).items()))
+    stamp = _file_stamp(path)
+    figures = _tyre_figures.__wrapped__ if stamp is None else _tyre_figures   # unreadable: no cache
+    stiffness, unloaded, nominal, tir_path = figures(path, stamp, extra)
     if values.get("tyre_vertical_stiffness") is None:
         if stiffness is None:
             raise InputError(f"{where}: tyre file '{tir_path}' has no VERTICAL_STIFFNESS; add it "
@@ -113,8 +115,11 @@ def check(values: dict, where: str, overrides: dict | None = None) -> None:
 
 def _file_stamp(path: Path) -> str | None:
     """The SHA-256 of the file's bytes (not its time stamp: a file rewritten within the clock's
-    tick keeps it), None if it cannot be read (:func:`read_tir` then says why)."""
+    tick keeps it), None if it cannot be read or is too large to be a .tir file
+    (:func:`read_tir` then says why)."""
     try:
+        if path.stat().st_size > MAX_BYTES:
+            return None
         return hashlib.sha256(path.read_bytes()).hexdigest()
     except OSError:
         return None
