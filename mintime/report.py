@@ -128,7 +128,7 @@ def write_csv(sol: Solution, path: Path) -> None:
     with open(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow([f"{name} [{unit}]" for name, (_, unit) in cols.items()])
-        np.savetxt(f, data, fmt="%.12g", delimiter=",")     # one format per row: 3 x faster
+        np.savetxt(f, data, fmt="%.12g", delimiter=",")     # one format per row: 1.8 x faster
 
 
 # ------------------------------------------------------------------------------ summary

@@ -62,8 +62,9 @@ MIRROR_TOL = 1e-2
 # scalings (the shipped tyre peaks near 1.4 with the default car's loads).
 GUESS_MU = 1.4
 
-# The nominal car of the graded mesh (:func:`mesh_density`): an FS car's grip and top speed; its
-# speed floor keeps a standing start's density finite (the first metres are graded apart).
+# The nominal car of the graded mesh (:func:`mesh_density`): an FS car's grip [-] and top speed
+# [m/s]; its speed floor [m/s] keeps a standing start's density finite (the first metres are
+# graded apart).
 MESH_MU, MESH_V_MAX, MESH_V_MIN = 1.4, 30.0, 3.0
 
 

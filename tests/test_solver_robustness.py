@@ -105,15 +105,26 @@ def test_mesh_density_in_the_hairpin():
     """In the middle of the R 4.5 m hairpin (14 m of constant radius: the 1.5 m smoothing does
     not reach it) the nominal car corners at the friction limit, v = sqrt(mu g R) (course notes,
     steady cornering), so the density is (v_max / sqrt(mu g R))^q (1e-3: the speed profile's
-    4001-point grid), and the nodes there are closer than on the straights by about that."""
+    4001-point grid); and the interval there is shorter than the one where the density is
+    lowest by the density ratio, to within the rounding of each piece's interval count to an
+    integer (1 / (2 n) per piece of n intervals)."""
     ev = hairpin_event()
     pieces = np.cumsum([0.0, *(seg.length for seg in hairpin_segments())])
     apex = (pieces[3] + pieces[4]) / 2
     v = np.sqrt(runner.MESH_MU * 9.81 * HAIRPIN_RADIUS)
     expected = (runner.MESH_V_MAX / v) ** TRACK_MESH_GRADING
     assert runner.mesh_density(ev, np.array([apex]))[0] == pytest.approx(expected, rel=1e-3)
-    h = np.diff(runner.make_mesh(ev, 93))
-    assert h.max() / h.min() == pytest.approx(expected, rel=0.15)     # straights below v_max
+    mesh = runner.make_mesh(ev, 93)
+    h, mid = np.diff(mesh), (mesh[1:] + mesh[:-1]) / 2
+    dens = runner.mesh_density(ev, mid)
+    i, j = int(np.argmin(abs(mid - apex))), int(np.argmin(dens))
+
+    def count(k):                          # intervals of the piece holding interval k
+        p = np.searchsorted(pieces, mid[k]) - 1
+        return np.sum((mid > pieces[p]) & (mid < pieces[p + 1]))
+    tol = 0.5 / count(i) + 0.5 / count(j)
+    assert h[i] * dens[i] == pytest.approx(h[j] * dens[j], rel=tol)
+    assert h[j] / h[i] > 1.5                   # the hairpin's nodes are much closer
 
 
 def test_events_keep_an_even_mesh():
