@@ -11,7 +11,14 @@
    processes, the default, or with ``--pool local`` a Dask LocalCluster, its start included),
    each in a fresh directory and building its problem anew, the runs interleaved; the
    speed-up.
-3. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
+3. ``--parts scaling``: the same with ``--scaling`` case counts over the same range (default
+   20, 40, 80), and Amdahl's law for them from the 1-worker run's own figures: the first
+   case's build b and cold solve c, the warm cases' mean w and the serial rest s (the wall time
+   less every case's).  Two workers must each start one case cold (nothing is solved yet to
+   start from), so at best they take b + c + (n/2 - 1) w of solving: the speed-up is at most
+   (c + (n-1) w) / (c + (n/2-1) w) with no serial time at all, and
+   (s + b + c + (n-1) w) / (s + b + c + (n/2-1) w) with it.
+4. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
 
@@ -19,7 +26,7 @@ Every figure is the median of ``--repeat`` runs.  The machine this runs on may b
 times are then inflated and the speed-up lower than on an idle machine; say so when quoting.
 
     python bench/bench_sweep.py [--cases 20] [--intervals 60] [--repeat 1]
-                                [--parts paired,wall,big]
+                                [--parts paired,wall,scaling,big] [--scaling 20,40,80]
 """
 
 from __future__ import annotations
@@ -112,6 +119,48 @@ def wall(values: list[float], intervals: int, tmp: Path, workers: int,
     return time.perf_counter() - t0, max(cpu.values())
 
 
+def amdahl(out: Path, wall_1: float) -> dict:
+    """From a 1-worker sweep in ``out`` and its wall time [s]: the first case's build ``b`` and
+    cold solve ``c``, the warm cases' mean ``w``, the serial rest ``s``, and the 2-worker
+    speed-up bounds without and with ``s`` (see the module's docstring)."""
+    infos = _cases(out)
+    first = [i for i in infos if not i["warm_from"]]
+    warm = [i["case_total_time_s"] for i in infos if i["warm_from"]]
+    if len(first) != 1 or not warm:
+        raise RuntimeError(f"expected one cold case and warm ones, got {len(first)} cold")
+    n = len(infos)
+    b = first[0]["build_time_s"]
+    c = first[0]["case_total_time_s"] - b
+    w = statistics.fmean(warm)
+    s = wall_1 - sum(i["case_total_time_s"] for i in infos)
+    one, two = c + (n - 1) * w, c + (n / 2 - 1) * w
+    return {"b": b, "c": c, "w": w, "s": s, "bound": one / two,
+            "bound_serial": (s + b + one) / (s + b + two)}
+
+
+def scaling(args, tmp: Path) -> list[dict]:
+    """Per case count: the median wall times with 1 and 2 workers, and :func:`amdahl`'s figures
+    (medians over the runs)."""
+    rows = []
+    for n in (int(k) for k in args.scaling.split(",")):
+        values = [8000.0 + 12000.0 * i / (n - 1) for i in range(n)]
+        r1, r2, model = [], [], []
+        for _ in range(args.repeat):
+            w1, _c = wall(values, args.intervals, tmp, 1)
+            model.append(amdahl(_last(tmp, 1), w1))
+            r1.append(w1)
+            r2.append(wall(values, args.intervals, tmp, 2)[0])
+        m = {k: statistics.median(x[k] for x in model) for k in model[0]}
+        rows.append({"cases": n, "wall_1": statistics.median(r1),
+                     "wall_2": statistics.median(r2), **m})
+    return rows
+
+
+def _last(tmp: Path, workers: int) -> Path:
+    """The newest ``wall()`` directory of ``workers``."""
+    return max(tmp.glob(f"wall{workers}-*"), key=lambda p: int(p.name.split("-")[1]))
+
+
 def big(tmp: Path) -> dict:
     """200 cases on 2 workers: peak RSS per worker after its first and last 10 cases [MB]."""
     out = tmp / "big"
@@ -164,6 +213,18 @@ def report_wall(args, values: list[float], tmp: Path) -> None:
           "busiest worker: idle cores)")
 
 
+def report_scaling(args, values: list[float], tmp: Path) -> None:
+    rows = scaling(args, tmp)
+    print(f"skid-pad, arb_front 8000-20000 N/m, {args.intervals} intervals, 1 against 2 workers "
+          f"(median of {args.repeat} run(s); shared machine)")
+    print("  cases  wall 1  wall 2  speed-up | 1 worker's: build b  cold c  warm w  serial s | "
+          "Amdahl bound: s = 0  measured s")
+    for r in rows:
+        print(f"  {r['cases']:5d} {r['wall_1']:6.2f} s {r['wall_2']:5.2f} s "
+              f"{r['wall_1'] / r['wall_2']:7.2f}  | {r['b']:16.2f} s {r['c']:5.2f} s "
+              f"{r['w']:5.3f} s {r['s']:6.2f} s | {r['bound']:16.2f} {r['bound_serial']:11.2f}")
+
+
 def report_big(args, values: list[float], tmp: Path) -> None:
     b = big(tmp)
     print(f"200-case 2-D sweep (cla x arb_front, 30 intervals, 2 workers): "
@@ -173,7 +234,8 @@ def report_big(args, values: list[float], tmp: Path) -> None:
               f"{last:.0f} MB after its last 10")
 
 
-PARTS = {"paired": report_paired, "wall": report_wall, "big": report_big}
+PARTS = {"paired": report_paired, "wall": report_wall, "scaling": report_scaling,
+         "big": report_big}
 
 
 def main() -> None:
@@ -186,7 +248,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--cold", type=int, default=5, help="cases solved cold for the comparison")
     ap.add_argument("--parts", default="paired,wall",
-                    help="comma-separated: paired, wall, big (the 200-case 2-D sweep)")
+                    help="comma-separated: paired, wall, scaling, big (the 200-case 2-D sweep)")
+    ap.add_argument("--scaling", default="20,40,80",
+                    help="case counts of --parts scaling, comma-separated")
     args = ap.parse_args()
     values = [8000.0 + 12000.0 * i / (args.cases - 1) for i in range(args.cases)]
     tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
