@@ -14,10 +14,11 @@
 3. ``--parts scaling``: the same with ``--scaling`` case counts over the same range (default
    20, 40, 80), and Amdahl's law for them from the 1-worker run's own figures: the first
    case's build b and cold solve c, the warm cases' mean w and the serial rest s (the wall time
-   less every case's).  Two workers must each start one case cold (nothing is solved yet to
-   start from), so at best they take b + c + (n/2 - 1) w of solving: the speed-up is at most
-   (c + (n-1) w) / (c + (n/2-1) w) with no serial time at all, and
-   (s + b + c + (n-1) w) / (s + b + c + (n/2-1) w) with it.
+   less every case's), and the 2-worker run's cold cases c2 (summed).  Two workers must each
+   start one case cold (nothing is solved yet to start from), so at best they take
+   (c2 + (n-2) w) / 2 of solving: the speed-up is at most (c + (n-1) w) / ((c2 + (n-2) w) / 2)
+   with no serial time at all, and with s and b added to both; and the s + b that would still
+   allow the target 1.7.
 4. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
@@ -119,23 +120,39 @@ def wall(values: list[float], intervals: int, tmp: Path, workers: int,
     return time.perf_counter() - t0, max(cpu.values())
 
 
-def amdahl(out: Path, wall_1: float) -> dict:
-    """From a 1-worker sweep in ``out`` and its wall time [s]: the first case's build ``b`` and
-    cold solve ``c``, the warm cases' mean ``w``, the serial rest ``s``, and the 2-worker
-    speed-up bounds without and with ``s`` (see the module's docstring)."""
-    infos = _cases(out)
+TARGET = 1.7       # issue 9's speed-up of 2 workers over 1
+
+
+def _ipopt_s(info: dict) -> float:
+    return sum(a["solve_time_s"] for a in info["attempts"])
+
+
+def amdahl(one: Path, wall_1: float, two: Path) -> dict:
+    """Amdahl's law for 2 workers from the sweeps in ``one`` (1 worker, wall time ``wall_1``
+    [s]) and ``two`` (2 workers).
+
+    A warm case takes ``w`` (the 1-worker run's mean), of which ``o`` is outside IPOPT; a cold
+    case its IPOPT time plus ``o``: ``c`` for the 1-worker run's first case, ``c2`` summed over
+    the 2-worker run's cold cases (one per worker).  The rest of the first case is the build
+    ``b``, the rest of the 1-worker wall time the serial rest ``s``.  Returns these and the
+    speed-up bounds without and with ``s`` and ``b`` (see the module's docstring)."""
+    infos, infos_2 = _cases(one), _cases(two)
     first = [i for i in infos if not i["warm_from"]]
-    warm = [i["case_total_time_s"] for i in infos if i["warm_from"]]
-    if len(first) != 1 or not warm:
+    warm = [i for i in infos if i["warm_from"]]
+    cold_2 = [i for i in infos_2 if not i["warm_from"]]
+    if len(first) != 1 or not warm or len(infos_2) != len(infos):
         raise RuntimeError(f"expected one cold case and warm ones, got {len(first)} cold")
     n = len(infos)
-    b = first[0]["build_time_s"]
-    c = first[0]["case_total_time_s"] - b
-    w = statistics.fmean(warm)
+    w = statistics.fmean(i["case_total_time_s"] for i in warm)
+    o = statistics.fmean(i["case_total_time_s"] - _ipopt_s(i) for i in warm)
+    c = _ipopt_s(first[0]) + o
+    b = first[0]["case_total_time_s"] - c
+    c2 = sum(_ipopt_s(i) + o for i in cold_2)
     s = wall_1 - sum(i["case_total_time_s"] for i in infos)
-    one, two = c + (n - 1) * w, c + (n / 2 - 1) * w
-    return {"b": b, "c": c, "w": w, "s": s, "bound": one / two,
-            "bound_serial": (s + b + one) / (s + b + two)}
+    serial, parallel = c + (n - 1) * w, (c2 + (n - len(cold_2)) * w) / 2
+    return {"b": b, "c": c, "w": w, "s": s, "c2": c2, "cold_2": len(cold_2),
+            "bound": serial / parallel, "bound_serial": (s + b + serial) / (s + b + parallel),
+            "allowed": (serial - TARGET * parallel) / (TARGET - 1.0)}
 
 
 def scaling(args, tmp: Path) -> list[dict]:
@@ -146,10 +163,9 @@ def scaling(args, tmp: Path) -> list[dict]:
         values = [8000.0 + 12000.0 * i / (n - 1) for i in range(n)]
         r1, r2, model = [], [], []
         for _ in range(args.repeat):
-            w1, _c = wall(values, args.intervals, tmp, 1)
-            model.append(amdahl(_last(tmp, 1), w1))
-            r1.append(w1)
+            r1.append(wall(values, args.intervals, tmp, 1)[0])
             r2.append(wall(values, args.intervals, tmp, 2)[0])
+            model.append(amdahl(_last(tmp, 1), r1[-1], _last(tmp, 2)))
         m = {k: statistics.median(x[k] for x in model) for k in model[0]}
         rows.append({"cases": n, "wall_1": statistics.median(r1),
                      "wall_2": statistics.median(r2), **m})
@@ -217,12 +233,14 @@ def report_scaling(args, values: list[float], tmp: Path) -> None:
     rows = scaling(args, tmp)
     print(f"skid-pad, arb_front 8000-20000 N/m, {args.intervals} intervals, 1 against 2 workers "
           f"(median of {args.repeat} run(s); shared machine)")
-    print("  cases  wall 1  wall 2  speed-up | 1 worker's: build b  cold c  warm w  serial s | "
-          "Amdahl bound: s = 0  measured s")
+    print("  cases  wall 1  wall 2  speed-up | 1 worker: build b  cold c  warm w  serial s | "
+          "2 workers: cold c2 | bound: s = b = 0  measured | s + b allowed for "
+          f"{TARGET}")
     for r in rows:
         print(f"  {r['cases']:5d} {r['wall_1']:6.2f} s {r['wall_2']:5.2f} s "
-              f"{r['wall_1'] / r['wall_2']:7.2f}  | {r['b']:16.2f} s {r['c']:5.2f} s "
-              f"{r['w']:5.3f} s {r['s']:6.2f} s | {r['bound']:16.2f} {r['bound_serial']:11.2f}")
+              f"{r['wall_1'] / r['wall_2']:7.2f}  | {r['b']:15.2f} s {r['c']:5.2f} s "
+              f"{r['w']:5.3f} s {r['s']:6.2f} s | {r['c2']:9.2f} s ({r['cold_2']:.0f}) | "
+              f"{r['bound']:15.2f} {r['bound_serial']:9.2f} | {r['allowed']:8.2f} s")
 
 
 def report_big(args, values: list[float], tmp: Path) -> None:
