@@ -8,13 +8,16 @@ number of axes) and ``mintime sweep --report DIR`` (re-plots from the table).
 - Cases (:mod:`mintime.sweep_case`) are keyed by the vehicle and tyre files' content, the
   overrides, the event and the options; each finished case is one row of ``DIR/sweep.sqlite``
   (:mod:`mintime.sweep_store`: why SQLite), committed as it arrives, with its ``summary.json``
-  (overrides and every effective value) and ``channels.csv`` in ``DIR/cases/KEY/``.  Running
+  (overrides and every effective value), ``channels.csv`` and ``warm.npz`` (the solution's
+  primal and dual values) in ``DIR/cases/KEY/``.  Running
   the same command again solves only the keys missing from the table: a kill (Ctrl-C, kill -9)
   loses at most the cases in flight and never records one twice.
 - A case that does not converge is recorded as failed with IPOPT's status after one retry from
   another first guess (:mod:`mintime.sweep_worker`); it has no time and is not retried on resume.
-- Each case starts from the nearest solved case of the same structure (primal and dual values);
-  a worker builds one problem per structure and re-solves it with the case's parameter values.
+- Each case starts from the nearest solved case of the same structure (primal and dual values),
+  whether this run or an earlier one solved it (its ``warm.npz``): a resumed or extended sweep
+  starts warm.  A worker builds one problem per structure and re-solves it with the case's
+  parameter values.
 - Parallel: one worker with ``workers=1`` runs in this process; more run, on Linux, as
   single-threaded worker processes forked from this one after it has built the first case's
   problem (:class:`_Forked`: one IPOPT per core, OMP_NUM_THREADS=1); elsewhere, or with
@@ -35,6 +38,7 @@ import os
 import sys
 import time
 import tomllib
+import zipfile
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,7 +59,9 @@ from vehicle import model as vehicle_model
 from vehicle.parameters import VehicleSpec
 
 CASES_DIR = "cases"
-CASE_FILES = ("summary.json", "channels.csv")
+CASE_FILES = ("summary.json", "channels.csv", "warm.npz")
+# warm.npz: the solved case's primal and dual values and structure key, to start the cases of a
+# resumed or extended sweep from (skid-pad at 60 intervals: 67 kB, a quarter of channels.csv)
 OUR_FILES = (FILE, f"{FILE}-journal", PLOT, TABLE)
 KEEP_WARM = 32                  # solved neighbours kept in memory to start from
 CONNECT_TIMEOUT = "10s"         # reaching a --scheduler
@@ -334,7 +340,7 @@ def _summary(case: Case, spec: VehicleSpec, event: Event, out: dict) -> dict:
                                                    "total_s": out["total_time_s"]},
                            case.untimed_weight)
         info = {**report.summary(result), "status": "solved"}
-    info.update(files=list(CASE_FILES[:2] if out["solution"] is not None else CASE_FILES[:1]),
+    info.update(files=list(CASE_FILES if out["solution"] is not None else CASE_FILES[:1]),
                 case_key=case.key, case=case.identity(), overrides=dict(case.overrides),
                 compliant=case.compliant, effective_values=car.values,
                 tyre_sha256=case.tyre_sha256, attempts=out["attempts"],
@@ -353,6 +359,8 @@ def _record(store: Store, out_dir: Path, case: Case, spec: VehicleSpec, event: E
         (tmp / "summary.json").write_text(json.dumps(info, indent=2) + "\n")
         if out["solution"] is not None:
             report.write_csv(out["solution"], tmp / "channels.csv")
+            np.savez(tmp / "warm.npz", structure=np.array(out["structure"]),
+                     **{k: out["solution"].warm[k] for k in WARM_ARRAYS})
         return info
     report.write_atomically(out_dir / CASES_DIR / case.key, fill, CASE_FILES)
     last = out["attempts"][-1]
@@ -367,23 +375,76 @@ def _record(store: Store, out_dir: Path, case: Case, spec: VehicleSpec, event: E
     return row
 
 
-class _Neighbours:
-    """The latest solved cases' primal and dual values, to start new cases from."""
+WARM_ARRAYS = ("x", "lam_x", "lam_g")
 
-    def __init__(self):
+
+class _Neighbours:
+    """Solved cases' primal and dual values, to start new cases from: the latest ones solved in
+    this run (in memory), and the cases solved by an earlier run of the sweep directory (their
+    ``warm.npz``, read when one of them is the nearest)."""
+
+    def __init__(self, on_disk: dict[str, tuple[Case, Path]] | None = None):
         self.items: OrderedDict[str, tuple[Case, dict]] = OrderedDict()
+        self.on_disk = dict(on_disk or {})
 
     def add(self, case: Case, out: dict) -> None:
         if out["solution"] is None:
             return
-        self.items[case.key] = (case, {"structure": out["structure"], "from": case.key,
-                                       **out["solution"].warm})
+        self._keep(case, {"structure": out["structure"], "from": case.key,
+                          **out["solution"].warm})
+
+    def _keep(self, case: Case, warm: dict) -> None:
+        self.items[case.key] = (case, warm)
+        self.items.move_to_end(case.key)
         while len(self.items) > KEEP_WARM:
             self.items.popitem(last=False)
 
     def nearest(self, case: Case) -> dict | None:
-        best = min(self.items.values(), key=lambda cw: distance(case, cw[0]), default=None)
-        return None if best is None or math.isinf(distance(case, best[0])) else best[1]
+        """The warm start of the solved case nearest to ``case`` (of its structure), or None;
+        on a tie one solved in this run.  The files are searched only when no case of this run
+        is next to ``case`` (no other case is nearer: a case at distance 0 is ``case``)."""
+        mine = min(((distance(case, c), k) for k, (c, _) in self.items.items()), default=None)
+        if mine is not None and mine[0] <= 1.0:
+            return self.items[mine[1]][1]
+        while True:
+            disk = min(((distance(case, c), k) for k, (c, _) in self.on_disk.items()
+                        if k not in self.items), default=None)
+            if disk is None or (mine is not None and mine[0] <= disk[0]):
+                break
+            if math.isinf(disk[0]):
+                return None
+            solved, path = self.on_disk[disk[1]]
+            warm = _read_warm(path, solved.key)
+            if warm is not None:
+                self._keep(solved, warm)
+                return warm
+            del self.on_disk[disk[1]]            # unreadable: try the next nearest
+        return None if mine is None or math.isinf(mine[0]) else self.items[mine[1]][1]
+
+
+def _read_warm(path: Path, key: str) -> dict | None:
+    """The warm start in a case's ``warm.npz`` (as :attr:`Solution.warm`, with its structure
+    and case key), or None if it is missing or unreadable: the case then starts from another
+    neighbour or cold, never from bad numbers (the worker also checks the structure key)."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            warm = {k: np.asarray(f[k], float).ravel() for k in WARM_ARRAYS}
+            structure = str(f["structure"])
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError):
+        return None
+    if not all(np.all(np.isfinite(v)) for v in warm.values()):
+        return None
+    return {"structure": structure, "from": key, **warm}
+
+
+def _solved_on_disk(out_dir: Path, cases: list[Case], done: set[str]) -> dict:
+    """The grid's cases solved by an earlier run that left a ``warm.npz``: key -> (case, path)."""
+    found = {}
+    for case in cases:
+        path = out_dir / CASES_DIR / case.key / "warm.npz"
+        if case.key in done and path.is_file():
+            found[case.key] = (case, path)
+    return found
 
 
 def _chunks(todo: list[Case], slots: int) -> list[list[Case]]:
@@ -403,11 +464,13 @@ def _next_case(chunks: list[list[Case]], slot: int) -> Case | None:
 
 
 def _solve_missing(todo: list[Case], pool, store: Store, out_dir: Path, spec: VehicleSpec,
-                   event: Event, progress: Progress) -> tuple[int, int]:
+                   event: Event, progress: Progress, on_disk: dict | None = None
+                   ) -> tuple[int, int]:
     """Hand out the cases one per free slot -- each slot walks its own run of neighbouring
-    cases, so each case starts from the one solved before it -- and record each as it
+    cases, so each case starts from the one solved before it, or from the nearest case an
+    earlier run solved (``on_disk``, :func:`_solved_on_disk`) -- and record each as it
     finishes.  Returns (solved, failed)."""
-    chunks, inflight, near = _chunks(todo, pool.slots), {}, _Neighbours()
+    chunks, inflight, near = _chunks(todo, pool.slots), {}, _Neighbours(on_disk)
     solved = failed = 0
 
     def hand_out(slot: int) -> None:
@@ -523,7 +586,8 @@ def _run_locked(out_dir: Path, base: dict, axes: list[Axis], cases: list[Case],
         if todo:
             pool = _pool(min(workers, len(todo)), scheduler, todo[0])
             try:
-                solved, failed = _solve_missing(todo, pool, store, out_dir, car, ev, bar)
+                solved, failed = _solve_missing(todo, pool, store, out_dir, car, ev, bar,
+                                                _solved_on_disk(out_dir, cases, done))
             finally:
                 pool.close()
         result = table(out_dir, store, axes, car)

@@ -11,8 +11,8 @@ another structure and another build.  A car whose values outside the model's par
 those of a built problem's car (:func:`_signature`) is solved on it without building its model.
 
 Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
-barrier; :data:`ocp.solve.WARM_IPOPT`) when the parent sends one of the same structure, else cold from
-the case's own first guess (:func:`mintime.run.make_problem`).  A case that does not converge is
+barrier; :data:`ocp.solve.WARM_IPOPT`) when the parent sends one of the same structure (and
+sizes), else cold from the case's own first guess (:func:`mintime.run.make_problem`).  A case that does not converge is
 tried once more from a different first guess -- cold if the first start was warm, else the
 point-mass guess at 80 % of the friction -- and each attempt's IPOPT status is returned.
 """
@@ -180,6 +180,12 @@ def _attempt(group: _Group, start: str, params: dict, warm: dict | None, event: 
     return sol
 
 
+def _sizes(group: _Group) -> dict[str, int]:
+    """Lengths of the primal and dual vectors of the group's NLP (a warm start's arrays)."""
+    tr = group.cold.tr
+    return {"x": tr.V.numel(), "lam_x": tr.V.numel(), "lam_g": tr.g.numel()}
+
+
 def _cpu() -> float:
     """CPU time of the calling thread [s] (user + system; the solve runs in it)."""
     r = resource.getrusage(resource.RUSAGE_THREAD)
@@ -212,7 +218,8 @@ def solve_case(case: Case, warm: dict | None = None) -> dict:
     spec = case_spec(case)
     key, group, build = _lookup(case, event, spec)
     params = {n: float(spec.values[n]) for n in group.names}
-    usable = warm is not None and warm.get("structure") == key
+    usable = warm is not None and warm.get("structure") == key and \
+        all(len(warm[k]) == n for k, n in _sizes(group).items())
     starts = ["warm", "cold"] if usable else ["cold", "cautious"]
     attempts, sol = [], None
     for start in starts:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import re
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -17,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mintime import cli, sweep as sw, sweep_worker
@@ -120,6 +122,70 @@ def test_resume_after_kill_solves_only_missing_cases(killed):
     assert result.already == len(before)
     assert result.solved_now == len(MASSES) - len(before)
     assert (result.out_dir / "sweep.png").is_file() and (result.out_dir / "sweep.csv").is_file()
+
+
+def test_resumed_sweep_starts_from_the_killed_runs_solutions(killed):
+    """The cases solved after the kill all started warm, and the first of them from a case the
+    killed process had solved (read from its ``warm.npz``): nothing is solved cold twice."""
+    before, result = killed
+    old = {k for k, _, _ in before}
+    new = [r for r in result.rows.values() if r["key"] not in old]
+    assert new and all(r["warm_from"] for r in new)
+    assert any(r["warm_from"] in old for r in new)
+    assert all(r["attempts"][0]["start"] == "warm" for r in new)
+
+
+def test_nearest_neighbour_prefers_this_run_and_reads_files_lazily(spec, tmp_path,
+                                                                     monkeypatch):
+    """Neighbours on a 1-D grid of 6 cases: a case of this run next to the new one is taken
+    without reading any file; else the nearest on disk is read (ties: this run's); an
+    unreadable file is passed over for the next nearest; another structure never counts."""
+    cases = make_cases([Axis("mass", (250.0, 260.0, 270.0, 280.0, 290.0, 300.0))], _base(spec))
+    reads = []
+
+    def read(path, key):
+        reads.append(key)
+        return None if path.name == "bad" else {"from": key}
+    monkeypatch.setattr(sw, "_read_warm", read)
+    near = sw._Neighbours({c.key: (c, tmp_path / ("bad" if i == 5 else "ok"))
+                           for i, c in enumerate(cases) if i in (0, 5)})
+    near._keep(cases[2], {"from": cases[2].key})
+    assert near.nearest(cases[3])["from"] == cases[2].key and reads == []   # next to it
+    assert near.nearest(cases[4])["from"] == cases[2].key      # file at 5 nearer, unreadable
+    assert reads == [cases[5].key]
+    near.items.clear()
+    near._keep(cases[4], {"from": cases[4].key})
+    assert near.nearest(cases[2])["from"] == cases[4].key      # tie with the file at 0
+    assert reads == [cases[5].key]
+    near.items.clear()
+    assert near.nearest(cases[3])["from"] == cases[0].key and reads[-1] == cases[0].key
+    other = make_cases([Axis("mass", (250.0,))], {**_base(spec), "compliant": True})[0]
+    assert near.nearest(other) is None
+
+
+def test_bad_warm_files_are_skipped_or_refused(killed, tmp_path):
+    """Extending a copy of the sweep by one mass at a time: an unreadable ``warm.npz`` of the
+    nearest case is skipped for the next nearest one; one of the wrong size is refused by the
+    worker, and the case is solved cold.  Each new case is solved (no traceback, no time from
+    bad numbers)."""
+    _, result = killed
+    out = tmp_path / "copy"
+    shutil.copytree(result.out_dir, out)
+    keys = {m: r["key"] for (m,), r in result.rows.items()}
+    (out / "cases" / keys[MASSES[-1]] / "warm.npz").write_bytes(b"not a zip file")
+    heavier = [*MASSES, MASSES[-1] + 10.0]
+    res = sw.sweep("acceleration", None, {"mass": heavier}, out, workers=1, intervals=N)
+    row = res.rows[(heavier[-1],)]
+    assert row["status"] == "solved" and row["warm_from"] == keys[MASSES[-2]]
+    path = out / "cases" / row["key"] / "warm.npz"
+    with np.load(path) as f:
+        arrays = {k: f[k] for k in f.files}
+    np.savez(path, **{**arrays, "x": arrays["x"][:-1]})
+    res = sw.sweep("acceleration", None, {"mass": [*heavier, heavier[-1] + 10.0]}, out,
+                   workers=1, intervals=N)
+    row = res.rows[(heavier[-1] + 10.0,)]
+    assert row["status"] == "solved" and row["warm_from"] is None
+    assert [a["start"] for a in row["attempts"]] == ["cold"]
 
 
 def test_sweep_times_equal_independent_cold_solves(killed, spec):
