@@ -19,7 +19,11 @@
    (c2 + (n-2) w) / 2 of solving: the speed-up is at most (c + (n-1) w) / ((c2 + (n-2) w) / 2)
    with no serial time at all, and with s and b added to both; and the s + b that would still
    allow the target 1.7.
-4. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
+4. ``--parts extend``: a sweep of 10 values refined to 19 (the 9 midpoints added) in the same
+   directory with 1 worker, the new cases starting from the first run's solutions
+   (``warm.npz``), against the same with those files deleted (every new start then is cold
+   until a new case is solved): wall time and iterations of the extension.
+5. ``--parts big``: a 2-D sweep (``cla`` x ``arb_front``, 10 x 20 = 200 cases, coarse mesh) on a
    LocalCluster of 2 workers: each worker's peak resident memory after its first and its last
    cases (a growth would show as a rise between them).
 
@@ -27,7 +31,7 @@ Every figure is the median of ``--repeat`` runs.  The machine this runs on may b
 times are then inflated and the speed-up lower than on an idle machine; say so when quoting.
 
     python bench/bench_sweep.py [--cases 20] [--intervals 60] [--repeat 1]
-                                [--parts paired,wall,scaling,big] [--scaling 20,40,80]
+                                [--parts paired,wall,scaling,extend,big] [--scaling 20,40,80]
 """
 
 from __future__ import annotations
@@ -177,6 +181,29 @@ def _last(tmp: Path, workers: int) -> Path:
     return max(tmp.glob(f"wall{workers}-*"), key=lambda p: int(p.name.split("-")[1]))
 
 
+def extend(tmp: Path, intervals: int, keep_files: bool) -> tuple[float, int, int]:
+    """10 ``arb_front`` values, then 19 in the same directory: the second run's wall time [s],
+    its iterations in all and its cold starts."""
+    out = tmp / f"extend-{time.monotonic_ns()}"
+    sweep_worker._GROUPS.clear()
+    sweep("skidpad", None, {"arb_front": "8000:20000:10"}, out, workers=1, intervals=intervals)
+    if not keep_files:
+        for path in (out / "cases").glob("*/warm.npz"):
+            path.unlink()
+    sweep_worker._GROUPS.clear()          # as a new process: the build is in the time
+    t0 = time.perf_counter()
+    res = sweep("skidpad", None, {"arb_front": "8000:20000:19"}, out, workers=1,
+                intervals=intervals)
+    wall_s = time.perf_counter() - t0
+    store = Store(out, create=False)
+    order = store.rows()[10:]                # the extension's cases, in the order they finished
+    store.close()
+    if res.already != 10 or len(order) != 9:
+        raise RuntimeError(f"the 19 values did not hold the first 10 ({res.already} found)")
+    return (wall_s, sum(r["iterations"] for r in order),
+            sum(1 for r in order if r["warm_from"] is None))
+
+
 def big(tmp: Path) -> dict:
     """200 cases on 2 workers: peak RSS per worker after its first and last 10 cases [MB]."""
     out = tmp / "big"
@@ -243,6 +270,17 @@ def report_scaling(args, values: list[float], tmp: Path) -> None:
               f"{r['bound']:15.2f} {r['bound_serial']:9.2f} | {r['allowed']:8.2f} s")
 
 
+def report_extend(args, values: list[float], tmp: Path) -> None:
+    runs = {keep: [extend(tmp, args.intervals, keep) for _ in range(args.repeat)]
+            for keep in (True, False)}
+    print(f"skid-pad, arb_front 10 values refined to 19, {args.intervals} intervals, 1 worker "
+          f"(median of {args.repeat} run(s); shared machine)")
+    for keep, label in ((True, "from the first run's warm.npz"), (False, "without those files")):
+        wall_s, its, cold = (statistics.median(x) for x in zip(*runs[keep]))
+        print(f"  9 new cases, {label:30s} {wall_s:6.2f} s  {its:4.0f} iterations  "
+              f"{cold:.0f} cold")
+
+
 def report_big(args, values: list[float], tmp: Path) -> None:
     b = big(tmp)
     print(f"200-case 2-D sweep (cla x arb_front, 30 intervals, 2 workers): "
@@ -253,7 +291,7 @@ def report_big(args, values: list[float], tmp: Path) -> None:
 
 
 PARTS = {"paired": report_paired, "wall": report_wall, "scaling": report_scaling,
-         "big": report_big}
+         "extend": report_extend, "big": report_big}
 
 
 def main() -> None:
@@ -266,7 +304,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--cold", type=int, default=5, help="cases solved cold for the comparison")
     ap.add_argument("--parts", default="paired,wall",
-                    help="comma-separated: paired, wall, scaling, big (the 200-case 2-D sweep)")
+                    help="comma-separated: paired, wall, scaling, extend, big (the 200-case 2-D "
+                         "sweep)")
     ap.add_argument("--scaling", default="20,40,80",
                     help="case counts of --parts scaling, comma-separated")
     args = ap.parse_args()
