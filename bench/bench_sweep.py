@@ -145,7 +145,9 @@ def amdahl(one: Path, wall_1: float, two: Path) -> dict:
     warm = [i for i in infos if i["warm_from"]]
     cold_2 = [i for i in infos_2 if not i["warm_from"]]
     if len(first) != 1 or not warm or len(infos_2) != len(infos):
-        raise RuntimeError(f"expected one cold case and warm ones, got {len(first)} cold")
+        raise RuntimeError(f"expected one cold case and {len(infos) - 1} warm ones with 1 worker "
+                           f"and as many cases with 2, got {len(first)} cold, {len(warm)} warm "
+                           f"and {len(infos_2)}")
     n = len(infos)
     w = statistics.fmean(i["case_total_time_s"] for i in warm)
     o = statistics.fmean(i["case_total_time_s"] - _ipopt_s(i) for i in warm)
