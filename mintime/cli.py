@@ -477,7 +477,7 @@ def format_correlation(corr, spec, out_dir: Path | None) -> str:
     st = fit.stats
     lines.append(f"  solver                         {st['status']}, {st['iterations']} "
                  f"iterations, IPOPT {st['solve_time_s']:.1f} s, total "
-                 f"{corr.timings['total_s']:.1f} s")
+                 f"{corr.timings.get('total_s', st.get('solve_time_s', 0.0)):.1f} s")
     if out_dir is not None:
         lines.append(f"  results                        {out_dir}/")
     return "\n".join(lines)
@@ -561,7 +561,12 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     cmap = read_channel_map(args.channels) if args.channels is not None else None
     logs = [piece for path in args.logs for piece in
             read_log(path, channel_map=cmap, tyre_radius=spec["tyre_radius"])]
-    corr = cor.correlate(spec, logs, options, None if args.quiet else stderr)
+    try:
+        corr = cor.correlate(spec, logs, options, None if args.quiet else stderr)
+    except cor.FitNotConverged as exc:      # what the last iterate shows, flagged, then exit 3
+        print("NOT CONVERGED: the figures below are IPOPT's last iterate, not a result\n" +
+              format_correlation(exc.corr, spec, None), file=stdout)
+        raise
     correlate_report.write(corr, spec, out_dir)
     print(format_correlation(corr, spec, out_dir), file=stdout)
     return 0

@@ -33,9 +33,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
+from mintime import fit_guess, significance
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
     Segment, independent, merged_score_test, merged_warm, solve_segments
@@ -90,9 +90,16 @@ BY_CHANNEL = {o.channel: o for o in OBSERVATIONS}
 # Weight of the squared input rates (per second, on rates / their scale): small against the
 # chi^2 of a log (hundreds), it only removes the input wiggles no measurement sees.
 RATE_WEIGHT = 1e-4
-CONSISTENT_SPEED = 5.0   # m/s: the guess is made consistent with the model above this speed
 BOUND_WIDENING = 6.0     # noise sigmas by which a measured input's bounds are widened
 REFIT_TOP = 3            # candidates refitted after the ranking
+# Gaussian priors of the sensor offsets (standard deviation, SI, by log channel): the size a
+# real offset has.  An IMU mounted within 1 deg of level sees 0.17 m/s^2 of gravity on a_x or
+# a_y, plus a MEMS bias of ~0.05 m/s^2: 0.3 m/s^2; an automotive MEMS gyro's bias is within
+# ~1 deg/s: 0.03 rad/s; a steering encoder is zeroed on the car within 1-2 deg: 2 deg.  The
+# offsets' bounds are OFFSET_BOUND of these, so that no offset can absorb a manoeuvre (a
+# circle's a_y of 3 m/s^2 or more); one that ends on its bound is reported as a finding.
+OFFSET_PRIOR = {"ax": 0.3, "ay": 0.3, "yaw_rate": 0.03, "steering_wheel_angle": np.radians(2.0)}
+OFFSET_BOUND = 5.0
 
 
 @dataclass
@@ -107,6 +114,7 @@ class Options:
     sigma: dict[str, float] = field(default_factory=dict)
     free: tuple[str, ...] = ()
     offsets: bool = True
+    offset_prior: dict[str, float] = field(default_factory=dict)
     hessian: str = "exact"
     candidates: bool = False
     alpha: float = 0.01
@@ -132,8 +140,20 @@ class Options:
                              f"ranked anyway; --own takes the effects that add states "
                              f"({', '.join(own)})")
 
+    def prior(self, channel: str) -> float:
+        """The prior standard deviation of ``channel``'s sensor offset (SI)."""
+        return float(self.offset_prior.get(channel, OFFSET_PRIOR[channel]))
+
     def check(self) -> None:
         """InputError for an option out of range."""
+        for ch, val in self.offset_prior.items():
+            if ch not in OFFSET_PRIOR:
+                raise InputError(f"--offset-prior names {ch!r}; sensor offsets are fitted for "
+                                 f"{', '.join(OFFSET_PRIOR)}")
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or \
+                    not (np.isfinite(val) and val > 0):
+                raise InputError(f"--offset-prior {ch}={val!r} must be a positive number "
+                                 f"[{BY_CHANNEL[ch].unit}] (default {OFFSET_PRIOR[ch]:.3g})")
         if not 2.0 <= self.mesh_rate <= 200.0:
             raise InputError(f"--mesh-rate {self.mesh_rate:g} Hz is out of range; give 2 to "
                              "200 Hz (default 25)")
@@ -205,107 +225,15 @@ def _extend(model, params, outputs):
     return extend(model, params, outputs, name=model.name + "_sensors")
 
 
-def _smooth(values: np.ndarray, n: int) -> np.ndarray:
-    """Centred moving average over ``n`` samples (edges: shorter windows)."""
-    if n <= 1:
-        return values
-    kernel = np.ones(n) / n
-    num = np.convolve(values, kernel, mode="same")
-    den = np.convolve(np.ones_like(values), kernel, mode="same")
-    return num / den
-
-
-def _heading(t: np.ndarray, sm: dict, speed: np.ndarray) -> np.ndarray:
-    """Yaw angle guess: the yaw rate integrated from the course angle where the car first moves
-    briskly (> 3 m/s); without a yaw rate the unwrapped course angle of the moving part."""
-    course = np.arctan2(np.gradient(sm["y"], t), np.gradient(sm["x"], t))
-    moving = np.flatnonzero(speed > 3.0)
-    if len(moving) == 0:
-        return np.zeros_like(t)
-    if "yaw_rate" in sm:
-        psi = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (sm["yaw_rate"][1:] +
-                                                                  sm["yaw_rate"][:-1]))])
-        return psi + course[moving[0]] - psi[moving[0]]
-    return np.interp(t, t[moving], np.unwrap(course[moving]))
-
-
-def _guess_table(log, spec: VehicleSpec) -> dict[str, np.ndarray]:
-    """States and algebraics as the log shows them: speeds, yaw rate and inputs as measured
-    (smoothed over 0.1 s), wheel spin from the wheel speeds or the speed, accelerations as
-    measured or differentiated, the pose from the position channels."""
-    ch, t = log.channels, log.t
-    n = max(1, int(round(0.1 * log.sample_rate)))
-    sm = {k: _smooth(np.asarray(v, float), n) for k, v in ch.items()}
-    speed = np.maximum(sm["speed"], 0.0)
-    table = {"v_x": speed, "delta_sw": sm["steering_wheel_angle"]}
-    table["psi_dot"] = sm["yaw_rate"] if "yaw_rate" in sm else \
-        sm["ay"] / np.maximum(speed, 1.0)
-    table["a_y"] = sm["ay"] if "ay" in sm else speed * table["psi_dot"]
-    table["a_x"] = sm["ax"] if "ax" in sm else np.gradient(speed, t)
-    table["throttle"] = np.clip(sm.get("throttle", np.zeros_like(t)), 0.0, 1.0)
-    table["f_brake_pedal"] = np.clip(sm.get("brake_pedal_force", np.zeros_like(t)), 0.0, None)
-    for w in WHEELS:
-        table[f"omega_{w}"] = sm.get(f"wheel_speed_{w}", speed / spec["tyre_radius"])
-    if "x" in sm and "y" in sm:
-        table["x_pos"], table["y_pos"] = sm["x"], sm["y"]
-        table["psi"] = _heading(t, sm, speed)
-    return table
-
-
-def _consistent(model: Model, table: dict[str, np.ndarray], every: int) -> dict:
-    """Make the guess satisfy the model's algebraic equations (Newton's law in the plane with
-    the tyre forces): at every ``every``-th sample, the lateral velocity ``v_y``, a common
-    change of the rear wheels' spin and the algebraic variables are chosen so that the
-    algebraic residuals vanish while the accelerations stay near the measured ones -- a few
-    Levenberg-Marquardt steps of ``|g|^2 + |a - a_measured|^2`` (in the variables' scales).
-    Without it the first iterate is far from feasible and IPOPT needs many short steps."""
-    nx, nz = len(model.states), len(model.algebraics)
-    idx = np.arange(0, len(next(iter(table.values()))), every)
-    X = np.array([table.get(v.name, np.zeros(1))[idx] if v.name in table else
-                  np.zeros(len(idx)) for v in model.states])
-    Z = np.array([table[v.name][idx] if v.name in table else np.zeros(len(idx))
-                  for v in model.algebraics])
-    names = model.names("states")
-    if not {"v_y", "omega_rl", "omega_rr"} <= set(names) or not len(model.residuals):
-        return table
-    iy, il, ir = (names.index(k) for k in ("v_y", "omega_rl", "omega_rr"))
-    x, zs, q = ca.SX.sym("x", nx), ca.SX.sym("z", nz), ca.SX.sym("q", 2)
-    sz = np.array([v.scale for v in model.algebraics])
-    u, p = np.zeros(len(model.controls)), model.parameter_values()
-    xs = ca.vertcat(*[x[i] + (q[0] if i == iy else q[1] if i in (il, ir) else 0)
-                      for i in range(nx)])
-    z = zs * sz
-    zm = ca.SX.sym("zm", nz)
-    sres = np.array([c.scale for c in model.residuals])
-    res = ca.vertcat(model.g(xs, u, z, p) / sres, 0.3 * (zs - zm / sz))
-    w = ca.vertcat(q, zs)
-    F = ca.Function("r", [w, x, zm], [res, ca.jacobian(res, w)]).map(len(idx))
-    W = np.vstack([np.zeros((2, len(idx))), Z / sz[:, None]])
-    lam = 1e-3
-    for _ in range(15):
-        r, J = F(W, X, Z)
-        r = np.array(r)
-        J = np.array(J).reshape(r.shape[0], len(idx), W.shape[0]).transpose(1, 0, 2)
-        A = np.einsum("kij,kil->kjl", J, J) + lam * np.eye(W.shape[0])
-        b = np.einsum("kij,ik->kj", J, r)
-        W = W - np.linalg.solve(A, b[..., None])[..., 0].T
-    out = dict(table)
-    t_all = np.arange(len(next(iter(table.values()))))
-    fast = table["v_x"] >= CONSISTENT_SPEED      # below it the slips are floored: keep as is
-    out["v_y"] = np.where(fast, np.interp(t_all, idx, W[0]), 0.0)
-    for k in ("omega_rl", "omega_rr"):
-        out[k] = table[k] + np.where(fast, np.interp(t_all, idx, W[1]), 0.0)
-    for i, v in enumerate(model.algebraics):
-        out[v.name] = np.where(fast, np.interp(t_all, idx, W[2 + i] * sz[i]),
-                               table.get(v.name, 0.0))
-    return out
-
-
-def _guess(log, spec: VehicleSpec, model: Model):
-    """The first guess of the fit: :func:`_guess_table` made consistent (:func:`_consistent`)
-    and clipped into the model's bounds, as a function of time."""
+def _guess(log, spec: VehicleSpec, model: Model, offsets: set[str] = frozenset()):
+    """The first guess of the fit (:mod:`mintime.fit_guess`): the log's path with the model's
+    quasi-static states along it, clipped into the model's bounds, as a function of time; and
+    the kinematic first values of the sensor ``offsets``."""
     t = log.t
-    table = _consistent(model, _guess_table(log, spec), max(1, int(log.sample_rate // 50)))
+    first = fit_guess.offset_guesses(log, offsets)
+    table = fit_guess.guess_table(log, spec, first.get("offset_yaw_rate", 0.0))
+    table = fit_guess.quasi_static(model, table, max(1, int(log.sample_rate // 50)))
+    local = {**first, **fit_guess.offset_guesses(log, offsets, table["v_y"])}
     bounds = {v.name: (v.lb, v.ub) for v in (*model.states, *model.algebraics)}
     for k, v in table.items():
         lo, hi = bounds.get(k, (-np.inf, np.inf))
@@ -313,7 +241,7 @@ def _guess(log, spec: VehicleSpec, model: Model):
 
     def guess(tt):
         return {k: np.interp(tt, t, v) for k, v in table.items()}
-    return guess
+    return guess, local
 
 
 def moving_pieces(log, min_speed: float, min_duration: float = 1.0) -> list:
@@ -327,7 +255,7 @@ def moving_pieces(log, min_speed: float, min_duration: float = 1.0) -> list:
     import dataclasses
 
     n = max(1, int(round(0.1 * log.sample_rate)))
-    moving = _smooth(np.asarray(log.channels["speed"], float), n) >= min_speed
+    moving = fit_guess.smooth(np.asarray(log.channels["speed"], float), n) >= min_speed
     runs = [(i, j) for i, j in _runs(moving, bridge=0)
             if log.t[j] - log.t[i] >= min_duration]
     pieces = []
@@ -339,23 +267,92 @@ def moving_pieces(log, min_speed: float, min_duration: float = 1.0) -> list:
     return pieces
 
 
+INPUTS = ("steering_wheel_angle", "throttle", "brake_pedal_force")   # the driver's, measured
+STEP = 0.05    # an input step: a change over one sample of this share of the logged range
+
+
+def step_nodes(log, sigma: dict[str, float]) -> np.ndarray:
+    """Samples on both sides of every step of a measured input: a change over one sample
+    larger than :data:`STEP` of the channel's logged range and than 10 of its noise sigmas
+    (lift-off, a brake stab, a traction-control cut)."""
+    out = []
+    for ch in INPUTS:
+        if ch not in log.channels:
+            continue
+        v = np.asarray(log.channels[ch], float)
+        rng = float(np.ptp(v)) if len(v) else 0.0
+        jump = np.abs(np.diff(v)) > max(STEP * rng, 10.0 * sigma.get(ch, 0.0), 1e-12)
+        i = np.flatnonzero(jump)
+        out += [i, i + 1]
+    return np.unique(np.concatenate(out)) if out else np.zeros(0, int)
+
+
+def mesh_samples(log, k: int, sigma: dict[str, float]) -> np.ndarray:
+    """The samples that are mesh nodes: every ``k``-th, the last, and both sides of every
+    input step (:func:`step_nodes`), so that a piecewise-linear input can follow a step within
+    one sample."""
+    n = len(log.t)
+    idx = np.union1d(np.arange(0, n, k), step_nodes(log, sigma))
+    return idx
+
+
+def quantum(values: np.ndarray) -> float:
+    """The resolution of a quantised channel: the smallest step between distinct values if
+    every step is a whole multiple of it (within 1 %), else 0."""
+    u = np.unique(np.asarray(values, float)[np.isfinite(values)])
+    if len(u) < 3:
+        return 0.0
+    d = np.diff(u)
+    q = float(d.min())
+    if q <= 0 or np.max(np.abs(d / q - np.round(d / q))) > 0.01:
+        return 0.0
+    return q
+
+
+def input_sigma(values: np.ndarray, nodes: np.ndarray, noise: float, floor: float) -> float:
+    """The sigma of a measured driver input in the fit (doc/develop.md, "Inputs faster than the
+    mesh"): its noise, its resolution (a quantum q adds q^2 / 12, the variance of rounding) and
+    the parametrisation error -- what a piecewise-linear input through the node samples misses
+    at the samples between (less the share of the noise in it), all added as variances."""
+    v = np.asarray(values, float)
+    q = quantum(v)
+    between = np.setdiff1d(np.arange(len(v)), nodes)
+    par = 0.0
+    if len(between) and len(nodes) > 1:
+        pl = np.interp(between, nodes, v[nodes])
+        lo = np.clip(np.searchsorted(nodes, between) - 1, 0, len(nodes) - 2)
+        a = (between - nodes[lo]) / np.maximum(nodes[lo + 1] - nodes[lo], 1)
+        noise_share = noise**2 * np.mean(1.0 + (1.0 - a)**2 + a**2)
+        par = max(float(np.mean((v[between] - pl) ** 2)) - noise_share, 0.0)
+    return float(max(np.sqrt(noise**2 + q**2 / 12.0 + par), floor))
+
+
 def _segment(log, spec: VehicleSpec, model: Model, options: Options, measured: tuple,
-             sigma: dict[str, float]) -> tuple:
-    """A moving stretch of a log as a fit segment: mesh on every k-th sample, data per
-    channel, the noise ``sigma`` of the whole log."""
+             sigma: dict[str, float], offsets: set[str] = frozenset()) -> tuple:
+    """A moving stretch of a log as a fit segment: mesh on every k-th sample and at the input
+    steps (:func:`mesh_samples`), data per channel, the noise ``sigma`` of the whole log (a
+    measured input's with its resolution and parametrisation error, :func:`input_sigma`)."""
     k = max(1, int(round(log.sample_rate / options.mesh_rate)))
-    idx = np.arange(0, len(log.t), k)
+    idx = mesh_samples(log, k, sigma)
+    sigma = dict(sigma)
+    for ch in INPUTS:
+        if ch in log.channels and ch in sigma and ch not in options.sigma:
+            sigma[ch] = input_sigma(log.channels[ch], idx, sigma[ch], BY_CHANNEL[ch].floor)
     data = {}
     for name in measured:
         ch = name.removeprefix("meas_")
         if ch in log.channels:
             data[name] = np.asarray(log.channels[ch], float)[idx[1:]]
+    guess, local = _guess(log, spec, model, offsets)
     seg = Segment(log.name, np.asarray(log.t, float)[idx], data,
                   {f"meas_{c}": v for c, v in sigma.items() if f"meas_{c}" in data},
-                  guess=_guess(log, spec, model))
+                  guess=guess, local_guess=local)
     return seg, {"decimation": k, "mesh_rate_hz": log.sample_rate / k,
-                 "samples": len(log.t), "nodes": len(idx), "t_start": float(log.t[0]),
-                 "t_end": float(log.t[-1])}
+                 "samples": len(log.t), "nodes": len(idx),
+                 "step_nodes": int(len(idx) - len(np.union1d(np.arange(0, len(log.t), k),
+                                                             [len(log.t) - 1]))),
+                 "t_start": float(log.t[0]), "t_end": float(log.t[-1]),
+                 "input_sigma": {c: sigma[c] for c in INPUTS if c in sigma}}
 
 
 def log_sigma(log, options: Options) -> dict[str, float]:
@@ -403,17 +400,22 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
             raise InputError(f"--free names {p!r}, which is not a numeric value of this car")
     measured = tuple(f"meas_{c}" for c in BY_CHANNEL if c in channels)
     # A sensor offset is fitted where every log has its channel (elsewhere it is unobservable).
-    local = {o.offset: (-5.0, 5.0) for o in OBSERVATIONS
-             if o.offset and options.offsets and all(o.channel in s for s in present)}
+    offsets = [o for o in OBSERVATIONS
+               if o.offset and options.offsets and all(o.channel in s for s in present)]
+    span = {o.offset: OFFSET_BOUND * options.prior(o.channel) for o in offsets}
+    local = {n: (-s, s) for n, s in span.items()}
+    priors = {o.offset: (0.0, options.prior(o.channel)) for o in offsets}
     segs, info = [], {}
     for piece, sigma in zip(pieces, sigmas):
-        seg, inf = _segment(piece, spec, model, options, measured, sigma)
+        seg, inf = _segment(piece, spec, model, options, measured, sigma, set(local))
         segs.append(seg)
         info[piece.name] = inf
     free = {**held, **{p: _free_bounds(model, p) for p in options.free}}
-    problem = FitProblem(model, segs, measured, free=free, local=local,
+    problem = FitProblem(model, segs, measured, free=free, local=local, priors=priors,
                          regularisation={v.name: RATE_WEIGHT for v in model.controls},
-                         bounds=widened_bounds(model, sigmas), hessian=options.hessian,
+                         bounds={**widened_bounds(model, sigmas),
+                                 **input_rate_bounds(model, min(p.sample_rate for p in pieces))},
+                         hessian=options.hessian,
                          degree=options.degree,
                          rates=tuple(n for n in measured
                                      if BY_CHANNEL[n.removeprefix("meas_")].rate))
@@ -442,6 +444,25 @@ def widened_bounds(model: Model, sigmas: list[dict[str, float]],
             continue
         v = model.states[model.index("states", o.quantity)]
         out[o.quantity] = (v.lb - k * sig, v.ub + k * sig)
+    return out
+
+
+def input_rate_bounds(model: Model, sample_rate: float) -> dict[str, tuple[float, float]]:
+    """Bounds of the driver-input rates in a fit: a measured input may cross its whole range
+    within one sample.  The vehicle file's rate limits say what a driver's foot or hands can do
+    in a minimum-time run; a logged input is what it is (a traction-control cut or a lift-off
+    steps within 10 ms), and a fit that cannot follow it puts the misfit on the car."""
+    out = {}
+    for o in OBSERVATIONS:
+        if o.channel not in INPUTS or o.quantity not in model.names("states"):
+            continue
+        rate = f"{o.quantity}_rate"
+        if rate not in model.names("controls"):
+            continue
+        v = model.states[model.index("states", o.quantity)]
+        u = model.controls[model.index("controls", rate)]
+        top = max(u.ub, (v.ub - v.lb) * sample_rate)
+        out[rate] = (-top, top)
     return out
 
 
@@ -490,21 +511,20 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
         options.candidates = True
     t0 = time.perf_counter()
     problem, mesh, pieces = fit_problem(spec, logs, options)
+    stages = fit_stages(problem, options)
     if independent(problem):          # nothing shared is free: one log at a time, same answer
-        res, parts = solve_segments(problem, ipopt, progress)
+        res, parts = solve_segments(problem, ipopt, progress, stages)
         t_build = res.stats["build_time_s"]
     else:
         solver = EstimationSolver(EstimationTranscription(problem), ipopt, progress)
         t_build = time.perf_counter() - t0
-        res = solver.solve()
+        res = solver.solve_staged(stages)
         parts = [(solver, res)]
+        if not res.stats["success"]:         # which log: each alone, the car held
+            res, parts = solve_segments(held(problem), ipopt, progress, stages[:2])
+            res.stats["joint_status"] = parts[0][1].stats["status"]
     if not res.stats["success"]:
-        raise SolveError(f"IPOPT did not converge fitting the model to the logs: "
-                         f"{res.stats['status']} after {res.stats['iterations']} iterations. "
-                         "No result was written. Hint: check that the logs are of this car and "
-                         "in ISO 8855 signs (a lateral channel with the wrong sign cannot be "
-                         "followed), give the noise of a channel with --sigma, or fit fewer "
-                         "channels (a channel map that leaves one out).")
+        raise not_converged(res, pieces, options, mesh)
     corr = Correlation(res, pieces, options, mesh)
     analyse(corr)
     if options.candidates:
@@ -524,6 +544,69 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     corr.timings.update(build_s=t_build, solve_s=res.stats["solve_time_s"],
                         total_s=time.perf_counter() - t0)
     return corr
+
+
+def fit_stages(problem: FitProblem, options: Options) -> list[dict]:
+    """The stages of a fit, each warm-started from the one before: the inputs and states with
+    the sensor offsets held at their kinematic first values and the freed vehicle values
+    (``--free``) at the file's; then the offsets free (their priors and bounds); then the
+    vehicle values.  A stage that would free nothing new is left out."""
+    held_car = {p: (_value(problem, p),) * 2 for p in options.free}
+    stages = []
+    if problem.local:
+        stages.append({"local": {n: "guess" for n in problem.local}, "free": held_car})
+    if options.free:
+        stages.append({"free": held_car})
+    stages.append({})
+    return stages
+
+
+def _value(problem: FitProblem, name: str) -> float:
+    m = problem.model
+    return float(m.parameters[m.index("parameters", name)].value)
+
+
+def held(problem: FitProblem) -> FitProblem:
+    """``problem`` with every shared free parameter held at its model value (so that its
+    segments are :func:`ocp.estimation.independent`)."""
+    import dataclasses
+    return dataclasses.replace(problem, free={p: (_value(problem, p),) * 2
+                                              for p in problem.free})
+
+
+class FitNotConverged(SolveError):
+    """IPOPT did not converge on a fit: the message names the logs that failed, their status
+    and the stretches where the last iterate misfits; ``corr`` is the analysis of that last
+    iterate (not a result: no file is written from it)."""
+
+    def __init__(self, message: str, corr: "Correlation"):
+        super().__init__(message)
+        self.corr = corr
+
+
+def not_converged(res: FitResult, pieces: list, options: Options, mesh: dict) -> FitNotConverged:
+    """The :class:`FitNotConverged` of a failed fit ``res``: the failing logs (every log was
+    fitted alone), IPOPT's status, iterations per stage, and the last iterate's worst stretches."""
+    corr = Correlation(res, pieces, options, mesh)
+    try:
+        analyse(corr)
+    except (ValueError, FloatingPointError):     # a last iterate too far off to analyse
+        corr.stretches = []
+    failed = res.stats.get("failed") or [p.name for p in pieces]
+    where = "; ".join(
+        f"{s['log']} t {s['t_start']:.2f}-{s['t_end']:.2f} s ({', '.join(s['channels'])})"
+        for s in sorted((s for s in corr.stretches if s["log"] in failed),
+                        key=lambda s: s["t_start"] - s["t_end"])[:3])
+    joint = (f" (the joint fit ended {res.stats['joint_status']}; fitted alone, with the car's "
+             "values held)" if "joint_status" in res.stats else "")
+    msg = (f"IPOPT did not converge fitting the model to {', '.join(failed)}{joint}: "
+           f"{res.stats['status']} after {res.stats['iterations']} iterations. No result was "
+           "written." + (f" The last iterate misfits most at {where}." if where else "") +
+           " Hint: check that the logs are of this car and in ISO 8855 signs (a lateral "
+           "channel with the wrong sign cannot be followed), give the noise of a channel with "
+           "--sigma, cut the log before a stretch the car cannot drive (a spin), or fit fewer "
+           "channels (a channel map that leaves one out).")
+    return FitNotConverged(msg, corr)
 
 
 def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict]:
@@ -550,16 +633,25 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     tests = merged_score_test(parts, list(cands))
     crit = NormalDist().inv_cdf(1 - alpha / (2 * len(cands))) ** 2
     sig = {p: t["signature"] / (np.linalg.norm(t["signature"]) or 1.0) for p, t in tests.items()}
+    segs = [sf for _, r in parts for sf in r.segments]
+    resid = significance.residual_vector(segs, problem.measured)
+    blocks = significance.block_ids(segs, problem.measured)
     rows = []
     for p, t in tests.items():
         c = cands[p]
         value = problem.free[p][0]
         alike = [cands[q].name for q in tests if q != p and abs(float(sig[p] @ sig[q])) > 0.9]
+        phi = significance.dispersion(t["signature"], resid + t["signature"] * t["step"],
+                                      blocks)
+        stat = t["statistic"] / max(1.0, phi)
         rows.append({"name": c.name, "parameter": p, "value": value,
-                     "score": t["score"], "statistic": t["statistic"],
-                     "magnitude_one_step": value + t["step"], "stderr": t["stderr"],
-                     "significant": bool(t["statistic"] > crit), "critical": crit,
-                     "kind": c.kind, "look_alikes": alike})
+                     "score": t["score"], "statistic": stat,
+                     "statistic_white": t["statistic"], "dispersion": phi,
+                     "magnitude_one_step": value + t["step"],
+                     "stderr": t["stderr"] * np.sqrt(max(1.0, phi)),
+                     "significant": bool(stat > crit), "critical": crit,
+                     "kind": c.kind, "look_alikes": alike,
+                     "_signature": t["signature"], "_blocks": blocks})
     rows.sort(key=lambda r: -r["statistic"])
     for i, r in enumerate(rows):
         r["rank"] = i + 1
@@ -598,7 +690,7 @@ def _estimate(res: FitResult, name: str) -> dict:
 
 
 def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
-          critical: float, also: tuple = ()) -> dict:
+          critical: float, also: tuple = (), row: dict | None = None) -> dict:
     """Fit ``candidate``'s magnitude (free over its realistic range ``lo..hi``), everything
     else as in the base fit, started from the base fit's optimum; the candidates ``also``
     (effects added in earlier rounds) free with it, their magnitudes under ``together``.
@@ -620,10 +712,20 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
     span = candidate.hi - candidate.lo
     on_limit = min(value - candidate.lo, candidate.hi - value) < 1e-3 * span
     before, after = channel_metrics(base), channel_metrics(res)
-    drop = base.chi2 - res.chi2
-    return {"converged": True, **est, "chi2_drop": drop,
+    drop_white = base.chi2 - res.chi2
+    phi = 1.0
+    if row is not None and "_signature" in row:     # the robust variance, refit residuals
+        phi = significance.dispersion(row["_signature"], significance.residual_vector(
+            res.segments, solver.tr.problem.measured), row["_blocks"])
+    inflate = max(1.0, phi)
+    drop = drop_white / inflate
+    se = est["stderr"] * np.sqrt(inflate)
+    est.update(stderr=se, ci95=[value - 1.96 * se, value + 1.96 * se])
+    change = significance.largest_change(base.segments, res.segments)
+    return {"converged": True, **est, "chi2_drop": drop, "chi2_drop_white": drop_white,
+            "dispersion": phi, "largest_change": change,
             "chi2_per_dof_after": res.chi2 / max(res.dof, 1.0), "on_limit": bool(on_limit),
-            "significant": bool(drop > critical and not on_limit),
+            "significant": bool(drop > critical and not on_limit and change["value"] > 1.0),
             "nrmse_before": {c: m["nrmse"] for c, m in before.items()},
             "nrmse_after": {c: after[c]["nrmse"] for c in before if c in after},
             "rms_over_sigma_after": {c: after[c]["rms_over_sigma"] for c in before
@@ -646,7 +748,7 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     cands = {c.parameter: c for c in in_model(problem.model)}
     solver, warm = joint_solver(parts, problem, ipopt)
     for r in rows[:top]:
-        r["refit"] = refit(solver, warm, base, cands[r["parameter"]], r["critical"])
+        r["refit"] = refit(solver, warm, base, cands[r["parameter"]], r["critical"], row=r)
     return solver, warm
 
 
@@ -674,7 +776,7 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
     also = tuple(cands[n] for n in added_before(spec) if n in cands and n != name)
     if "refit" not in row or also:      # the row keeps it: the verdict is of the added fit
         solver, warm = joint or joint_solver(parts, problem, ipopt)
-        row["refit"] = refit(solver, warm, base, cands[name], row["critical"], also)
+        row["refit"] = refit(solver, warm, base, cands[name], row["critical"], also, row)
     f = row["refit"]
     if not f["converged"]:
         raise SolveError(f"IPOPT did not converge fitting {name} ({f['status']} after "
@@ -867,14 +969,16 @@ def envelope(corr: Correlation) -> dict:
     with the turn, so positive means the model overpredicts the magnitude)."""
     rows = {"speed": [], "abs_ay": [], "ax": []}
     res: dict[str, list] = {}
+    channels = [n.removeprefix("meas_") for n in dict.fromkeys(
+        n for sf in corr.fit.segments for n in sf.residual)]
     for log, sf in zip(corr.logs, corr.fit.segments):
         op = _operating(log, sf)
         rows["speed"].append(op["speed"])
         rows["abs_ay"].append(np.abs(op["ay"]))
         rows["ax"].append(op["ax"])
         turn = np.sign(op["ay"])
-        for name, r in sf.residual.items():
-            ch = name.removeprefix("meas_")
+        for ch in channels:     # a channel this log lacks (absent, excluded): NaN, not fitted
+            r = sf.residual.get(f"meas_{ch}", np.full(len(sf.t), np.nan))
             res.setdefault(ch, []).append(r * turn if BY_CHANNEL[ch].lateral else r)
     op = {k: np.concatenate(v) for k, v in rows.items()}
     out = {}

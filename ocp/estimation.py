@@ -113,6 +113,10 @@ class FitProblem:
         Radau collocation degree.
     rates : tuple of str
         Those of ``measured`` whose data are the quantity's time derivative (its unit per second).
+    priors : dict
+        Free parameter (shared or local) -> (mean, sigma): a Gaussian prior, the term
+        ``1/2 ((theta - mean) / sigma)^2`` in the objective (per segment for a local one); it
+        enters the covariance as information ``1 / sigma^2`` and is not part of ``chi2``.
     """
 
     model: Model
@@ -125,11 +129,18 @@ class FitProblem:
     hessian: str = "exact"
     degree: int = 3
     rates: tuple[str, ...] = ()
+    priors: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         stray = [n for n in self.rates if n not in self.measured]
         if stray:
             raise ValueError(f"rates {stray} are not among the measured quantities")
+        stray = [n for n in self.priors if n not in self.free and n not in self.local]
+        if stray:
+            raise ValueError(f"priors {stray} are not free parameters of the fit")
+        bad = [n for n, (_, s) in self.priors.items() if not s > 0]
+        if bad:
+            raise ValueError(f"priors {bad} need a positive sigma")
 
 
 def end_derivative_weights(tau: np.ndarray) -> np.ndarray:
@@ -288,6 +299,30 @@ class EstimationTranscription:
                 r += n
             self.seg_index.append({"blocks": blocks, "N": N, "rows": roff})
         self.n_var, self.n_con = i, r
+        self._prior_layout()
+
+    def _prior_layout(self) -> None:
+        """Decision indices, scaled means and weights (scale / sigma) of the priors."""
+        pb, idx, mean, wt = self.problem, [], [], []
+        names = self.free_names + self.local_names
+        for name, (mu, sig) in pb.priors.items():
+            j = names.index(name)
+            sc = self.theta_scale[j]
+            cols = [j] if j < self.ng else [ix["blocks"]["TH"][j - self.ng, 0]
+                                             for ix in self.seg_index]
+            idx += cols
+            mean += [mu / sc] * len(cols)
+            wt += [sc / sig] * len(cols)
+        self.prior_index = np.array(idx, dtype=int)
+        self.prior_mean = np.array(mean, float)
+        self.prior_weight = np.array(wt, float)
+
+    def prior_cost(self, v):
+        """The priors' term of the objective at ``v`` (numeric or symbolic)."""
+        if not len(self.prior_index):
+            return 0
+        d = (v[self.prior_index.tolist()] - self.prior_mean) * self.prior_weight
+        return 0.5 * ca.sumsqr(d) if isinstance(d, ca.MX) else 0.5 * float(np.sum(d**2))
 
     def _local_vars(self, s: int) -> np.ndarray:
         """Global indices of each interval's variables and the parameters it sees (N x nw)."""
@@ -352,7 +387,7 @@ class EstimationTranscription:
             g += [ca.vec(coll), ca.vec(blk["X"][:, 1:] - xend), ca.vec(alg), ca.vec(con)]
             f += 0.5 * ca.sumsqr(res) + ca.sum2(reg)
             residuals.append(res)
-        return ca.vertcat(*g), f, residuals
+        return ca.vertcat(*g), f + self.prior_cost(self.V), residuals
 
     def _constraint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         m, d = self.problem.model, len(self.tau)
@@ -551,14 +586,19 @@ def estimation_derivatives(tr: EstimationTranscription, hessian: str | None = No
                       [g_fast, ca.MX(sp_j, sum_j(ca.vertcat(*jnz)))], ["x", "p"],
                       ["g", "jac_g_x"])
     sp_h, sum_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
-    hess = ca.Function("fit_hess_l", [V, ca.MX.sym("p", 0), lam_f, lam_g],
-                       [ca.MX(sp_h, sum_h(ca.vertcat(*hnz)))],
-                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    hess_l = ca.MX(sp_h, sum_h(ca.vertcat(*hnz)))
     rows = np.concatenate(gt)
     scatter = ca.DM(ca.Sparsity.triplet(tr.n_var, len(rows), rows.tolist(),
                                         list(range(len(rows)))), 1.0)
-    grad = ca.Function("fit_grad_f", [V, ca.MX.sym("p", 0)],
-                       [f_fast, ca.densify(ca.mtimes(scatter, ca.vertcat(*gnz)))], ["x", "p"],
+    grad_f = ca.densify(ca.mtimes(scatter, ca.vertcat(*gnz)))
+    if len(tr.prior_index):            # the priors' gradient and (diagonal) Hessian
+        pi, w2 = tr.prior_index.tolist(), tr.prior_weight**2
+        pick = ca.DM(ca.Sparsity.triplet(tr.n_var, len(pi), pi, list(range(len(pi)))), 1.0)
+        grad_f = grad_f + ca.mtimes(pick, w2 * (V[pi] - tr.prior_mean))
+        hess_l = hess_l + lam_f * ca.DM(ca.Sparsity.triplet(tr.n_var, tr.n_var, pi, pi), w2)
+    hess = ca.Function("fit_hess_l", [V, ca.MX.sym("p", 0), lam_f, lam_g], [hess_l],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+    grad = ca.Function("fit_grad_f", [V, ca.MX.sym("p", 0)], [f_fast, grad_f], ["x", "p"],
                        ["f", "grad_f_x"])
     p0 = ca.MX.sym("p", 0)
     return {"jac_g": jac, "hess_lag": hess, "grad_f": grad, "_local": loc,
@@ -658,20 +698,18 @@ class EstimationSolver:
         self.build_time_s = time.perf_counter() - t0
 
     def solve(self, warm: dict | None = None,
-              free: dict[str, tuple[float, float]] | None = None) -> FitResult:
+              free: dict[str, tuple[float, float]] | None = None,
+              local: dict[str, tuple[float, float] | str] | None = None) -> FitResult:
         """Solve from the segments' guesses (or ``warm``: an earlier :attr:`FitResult.warm`).
 
         ``free``: physical bounds of shared free parameters for this solve, overriding the
         problem's (a held parameter -- equal bounds -- freed, or a free one held), with no
-        rebuild: the bounds are numeric inputs of the NLP.
+        rebuild: the bounds are numeric inputs of the NLP.  ``local``: the same for local
+        parameters, in every segment; the value ``'guess'`` holds each segment's at its
+        :attr:`Segment.local_guess` (or the model's value).
         """
         tr = self.tr
-        lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
-        for name, (lb, ub) in (free or {}).items():
-            if name not in tr.free_names[:tr.ng]:
-                raise ValueError(f"{name} is not a shared free parameter of this fit")
-            j = tr.free_names.index(name)
-            lbx[j], ubx[j] = lb / tr.theta_scale[j], ub / tr.theta_scale[j]
+        lbx, ubx = self.bounds(free, local)
         args = {"lbx": lbx, "ubx": ubx, "lbg": tr.lbg, "ubg": tr.ubg}
         nlp = self.nlp
         if warm:
@@ -687,6 +725,51 @@ class EstimationSolver:
         w.update(lbx=lbx, ubx=ubx)
         stats["build_time_s"] = self.build_time_s
         return self._result(w, stats, (lbx, ubx))
+
+    def bounds(self, free: dict | None = None, local: dict | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled decision bounds with the overrides of :meth:`solve`."""
+        tr = self.tr
+        lbx, ubx = tr.lbx.copy(), tr.ubx.copy()
+        for name, (lb, ub) in (free or {}).items():
+            if name not in tr.free_names[:tr.ng]:
+                raise ValueError(f"{name} is not a shared free parameter of this fit")
+            j = tr.free_names.index(name)
+            lbx[j], ubx[j] = lb / tr.theta_scale[j], ub / tr.theta_scale[j]
+        p0 = tr.problem.model.parameter_values()
+        for name, span in (local or {}).items():
+            if name not in tr.local_names:
+                raise ValueError(f"{name} is not a local free parameter of this fit")
+            j = tr.local_names.index(name)
+            sc = tr.theta_scale[tr.ng + j]
+            for seg, ix in zip(tr.problem.segments, tr.seg_index):
+                col = ix["blocks"]["TH"][j, 0]
+                if span == "guess":
+                    v = seg.local_guess.get(name, p0[tr.theta_index[tr.ng + j]])
+                    v = float(np.clip(v / sc, tr.lbx[col], tr.ubx[col])) * sc
+                    lb = ub = v
+                else:
+                    lb, ub = span
+                lbx[col], ubx[col] = lb / sc, ub / sc
+        return lbx, ubx
+
+    def solve_staged(self, stages: list[dict]) -> FitResult:
+        """Solve in stages, each from the optimum of the one before (warm): ``stages`` holds the
+        keyword arguments ``free`` and ``local`` of :meth:`solve` for each.  A stage that does
+        not converge ends the sequence.  The result's ``stats`` are the last stage's with
+        ``iterations`` summed over the stages and ``stages`` (each stage's status, iterations
+        and chi^2 per degree of freedom)."""
+        res, done = None, []
+        for k, stage in enumerate(stages):
+            res = self.solve(res.warm if res is not None else None, **stage)
+            done.append({"status": res.stats["status"], "iterations": res.stats["iterations"],
+                         "chi2_per_dof": res.chi2_per_dof, "solve_time_s":
+                         res.stats["solve_time_s"]})
+            if not res.stats["success"]:
+                break
+        res.stats.update(iterations=sum(d["iterations"] for d in done),
+                         solve_time_s=sum(d["solve_time_s"] for d in done), stages=done)
+        return res
 
     def warm_nlp(self) -> ca.Function:
         """The NLP solver for warm starts (built on first use, same derivatives): IPOPT starts
@@ -755,7 +838,11 @@ class EstimationSolver:
         J = ca.DM(sp, np.concatenate(jv)[sums.permutation])
         sp_h, sum_h = _assemble((tr.n_var, tr.n_var), ht, add=True)
         R = ca.DM(sp_h, sum_h(ca.DM(np.concatenate(hv))))
-        return J, R + R.T - ca.diag(ca.diag(R))
+        R = R + R.T - ca.diag(ca.diag(R))
+        if len(tr.prior_index):           # the priors' information
+            pi = tr.prior_index.tolist()
+            R = R + ca.DM(ca.Sparsity.triplet(tr.n_var, tr.n_var, pi, pi), tr.prior_weight**2)
+        return J, R
 
     def _theta_indices(self) -> np.ndarray:
         """Decision-vector indices of every shared and local free parameter."""
@@ -892,25 +979,26 @@ def independent(problem: FitProblem) -> bool:
     return all(lb == ub for lb, ub in problem.free.values())
 
 
-def solve_segments(problem: FitProblem, ipopt: dict | None = None,
-                   progress=None) -> tuple[FitResult, list[tuple[EstimationSolver, FitResult]]]:
+def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None,
+                   stages: list[dict] | None = None
+                   ) -> tuple[FitResult, list[tuple[EstimationSolver, FitResult]]]:
     """Solve a problem whose segments are :func:`independent` one segment at a time and merge
     the results into the :class:`FitResult` of the whole (chi^2, residual and fitted-value
     counts add up, the local parameters' covariance is block-diagonal; ``stats``: the worst
-    status, the largest iteration count, summed times).  The segments share one compiled
-    derivative library.  Also returns each segment's solver and result (for score tests)."""
+    status, the largest iteration count, summed times, and ``failed``: the names of the
+    segments that did not converge -- every segment is solved, so all of them are named).
+    ``stages``: solve each segment by :meth:`EstimationSolver.solve_staged`.  The segments
+    share one compiled derivative library.  Also returns each segment's solver and result (for
+    score tests)."""
+    import dataclasses
+
     if not independent(problem):
         raise ValueError("the segments share free parameters; solve them together")
     parts = []
     for seg in problem.segments:
-        sub = FitProblem(problem.model, [seg], problem.measured, free=problem.free,
-                         local=problem.local, regularisation=problem.regularisation,
-                         bounds=problem.bounds, hessian=problem.hessian, degree=problem.degree,
-                         rates=problem.rates)
+        sub = dataclasses.replace(problem, segments=[seg])
         solver = EstimationSolver(EstimationTranscription(sub), ipopt, progress)
-        parts.append((solver, solver.solve()))
-        if not parts[-1][1].stats["success"]:
-            break
+        parts.append((solver, solver.solve_staged(stages) if stages else solver.solve()))
     results = [r for _, r in parts]
     ng = len(problem.free)
     names = list(problem.free) + [n for r in results for n in r.names[ng:]]
@@ -928,7 +1016,8 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None,
                  iterations_total=sum(r.stats["iterations"] for r in results),
                  solve_time_s=sum(r.stats["solve_time_s"] for r in results),
                  build_time_s=sum(r.stats["build_time_s"] for r in results),
-                 objective=sum(r.stats["objective"] for r in results), segments_solved=len(parts))
+                 objective=sum(r.stats["objective"] for r in results), segments_solved=len(parts),
+                 failed=[r.segments[0].name for r in results if not r.stats["success"]])
     merged = FitResult(est, names, cov, [s for r in results for s in r.segments],
                        sum(r.chi2 for r in results), sum(r.n_residuals for r in results),
                        sum(r.n_free for r in results), stats)
