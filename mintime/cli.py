@@ -196,6 +196,10 @@ def _add_correlate(sub) -> None:
     cor.add_argument("--sigma", metavar="CH=VALUE", action="append", default=[],
                      help="noise standard deviation of a channel [SI] (default: estimated)")
     cor.add_argument("--no-offsets", action="store_true", help="fit no sensor offsets")
+    cor.add_argument("--offset-prior", metavar="CH=SIGMA", action="append", default=[],
+                     help="prior standard deviation of a sensor offset [SI] (defaults: ax, ay "
+                          "0.3 m/s^2, yaw_rate 0.03 rad/s, steering_wheel_angle 0.035 rad); "
+                          "its bound is 5 of these")
     cor.add_argument("--rank", action="store_true",
                      help="rank the candidate physical effects by a score test (which value of "
                           "the car, changed, would explain the residual best)")
@@ -549,6 +553,7 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     options = cor.Options(mesh_rate=args.mesh_rate, min_speed=args.min_speed,
                           threshold=args.threshold, min_duration=args.min_duration,
                           sigma=sigma, offsets=not args.no_offsets,
+                          offset_prior=synth_assign(args.offset_prior, "--offset-prior"),
                           candidates=args.rank or args.add is not None or bool(args.own),
                           add=args.add, own=tuple(args.own),
                           # --add alone refits only that effect; --rank refits the top ones

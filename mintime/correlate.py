@@ -32,6 +32,7 @@ Settings that shape the answer, all recorded in ``correlate.json``:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -230,9 +231,14 @@ def _guess(log, spec: VehicleSpec, model: Model, offsets: set[str] = frozenset()
     quasi-static states along it, clipped into the model's bounds, as a function of time; and
     the kinematic first values of the sensor ``offsets``."""
     t = log.t
-    first = fit_guess.offset_guesses(log, offsets)
-    table = fit_guess.guess_table(log, spec, first.get("offset_yaw_rate", 0.0))
-    table = fit_guess.quasi_static(model, table, max(1, int(log.sample_rate // 50)))
+    first = fit_guess.offset_guesses(log, offsets,
+                                     rear=spec["wheelbase"] - spec["cg_to_front_axle"])
+    table = fit_guess.guess_table(log, spec, first.get("offset_yaw_rate", 0.0),
+                                  first.get("offset_ax", 0.0), first.get("offset_ay", 0.0))
+    spins = tuple(f"omega_{w}" for w in WHEELS if f"wheel_speed_{w}" in log.channels)
+    table = fit_guess.quasi_static(model, table,
+                                   max(1, int(log.sample_rate // fit_guess.GUESS_RATE)),
+                                   measured=spins)
     local = {**first, **fit_guess.offset_guesses(log, offsets, table["v_y"])}
     bounds = {v.name: (v.lb, v.ub) for v in (*model.states, *model.algebraics)}
     for k, v in table.items():
@@ -511,18 +517,19 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
         options.candidates = True
     t0 = time.perf_counter()
     problem, mesh, pieces = fit_problem(spec, logs, options)
-    stages = fit_stages(problem, options)
+    strategy = fit_strategy(options, progress)
     if independent(problem):          # nothing shared is free: one log at a time, same answer
-        res, parts = solve_segments(problem, ipopt, progress, stages)
+        res, parts = solve_segments(problem, ipopt, progress, strategy)
         t_build = res.stats["build_time_s"]
     else:
         solver = EstimationSolver(EstimationTranscription(problem), ipopt, progress)
         t_build = time.perf_counter() - t0
-        res = solver.solve_staged(stages)
+        res = strategy(solver)
         parts = [(solver, res)]
         if not res.stats["success"]:         # which log: each alone, the car held
-            res, parts = solve_segments(held(problem), ipopt, progress, stages[:2])
-            res.stats["joint_status"] = parts[0][1].stats["status"]
+            joint = res.stats["status"]
+            res, parts = solve_segments(held(problem), ipopt, progress, strategy)
+            res.stats["joint_status"] = joint
     if not res.stats["success"]:
         raise not_converged(res, pieces, options, mesh)
     corr = Correlation(res, pieces, options, mesh)
@@ -546,19 +553,66 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     return corr
 
 
-def fit_stages(problem: FitProblem, options: Options) -> list[dict]:
-    """The stages of a fit, each warm-started from the one before: the inputs and states with
-    the sensor offsets held at their kinematic first values and the freed vehicle values
-    (``--free``) at the file's; then the offsets free (their priors and bounds); then the
-    vehicle values.  A stage that would free nothing new is left out."""
-    held_car = {p: (_value(problem, p),) * 2 for p in options.free}
-    stages = []
-    if problem.local:
-        stages.append({"local": {n: "guess" for n in problem.local}, "free": held_car})
-    if options.free:
-        stages.append({"free": held_car})
-    stages.append({})
-    return stages
+CHI2_RETRY = 3.0   # a fit that ends above this chi^2 per degree of freedom is started again
+
+
+def fit_strategy(options: Options, progress=None) -> Callable[[EstimationSolver], FitResult]:
+    """How a fit is solved: from the quasi-static guess with everything free (with ``--free``,
+    first with the freed vehicle values held at the file's, then free); if that does not
+    converge or ends above :data:`CHI2_RETRY` chi^2 per degree of freedom, in stages from the
+    same guess -- the sensor offsets held at their kinematic first values, then free -- and
+    then by a homotopy in the channel weights (:func:`_homotopy`).  The converged attempt with
+    the lowest chi^2 is the result (else the last); ``stats['attempts']`` records each
+    attempt's start, status, iterations and chi^2 per degree of freedom, and ``iterations``
+    counts them all."""
+    def run(solver: EstimationSolver) -> FitResult:
+        pb = solver.tr.problem
+        car = [n for n in options.free if n in pb.free and pb.free[n][0] < pb.free[n][1]]
+        held_car = [{"free": {n: (_value(pb, n),) * 2 for n in car}}] if car else []
+        held_offsets = [{"local": {n: "guess" for n in pb.local},
+                         **(held_car[0] if held_car else {})}] if pb.local else []
+        plans = [("the quasi-static guess", lambda: solver.solve_staged(held_car + [{}])),
+                 ("the offsets held first", lambda: solver.solve_staged(
+                     held_offsets + held_car + [{}])),
+                 ("a homotopy in the channel weights", lambda: _homotopy(solver, progress))]
+        tried, results = [], []
+        for start, plan in plans:
+            res = plan()
+            results.append(res)
+            tried.append({"start": start, "status": res.stats["status"],
+                          "iterations": res.stats["iterations"],
+                          "chi2_per_dof": res.chi2_per_dof})
+            if res.stats["success"] and res.chi2_per_dof <= CHI2_RETRY:
+                break
+        ok = [r for r in results if r.stats["success"]]
+        best = min(ok, key=lambda r: r.chi2) if ok else results[-1]
+        best.stats.update(attempts=tried, iterations=sum(t["iterations"] for t in tried))
+        return best
+    return run
+
+
+HOMOTOPY_LOOSE = 10.0   # sigma factor of the measured outputs in the homotopy's first solve
+
+
+def _homotopy(solver: EstimationSolver, progress=None) -> FitResult:
+    """A homotopy in the channel weights: the fit first with every channel but the driver's
+    inputs at :data:`HOMOTOPY_LOOSE` times its sigma (the run follows the logged inputs and
+    the dynamics more than the other sensors: a smoother problem), then from that optimum with
+    the true weights."""
+    import dataclasses
+    pb = solver.tr.problem
+    inputs = {f"meas_{c}" for c in INPUTS}
+    segs = [dataclasses.replace(s, sigma={k: v if k in inputs else HOMOTOPY_LOOSE * v
+                                          for k, v in s.sigma.items()}) for s in pb.segments]
+    loose = EstimationSolver(EstimationTranscription(dataclasses.replace(pb, segments=segs)),
+                             solver._opts["ipopt"], progress)
+    first = loose.solve()
+    if not first.stats["success"]:
+        return first
+    res = solver.solve(first.warm)
+    res.stats["iterations"] += first.stats["iterations"]
+    res.stats["solve_time_s"] += first.stats["solve_time_s"]
+    return res
 
 
 def _value(problem: FitProblem, name: str) -> float:
@@ -891,7 +945,7 @@ def analyse(corr: Correlation) -> None:
             ch = name.removeprefix("meas_")
             per[ch] = _metrics(sf.model[name], sf.data[name], r, sf.sigma[name])
             all_r.setdefault(ch, []).append((sf.model[name], sf.data[name], r, sf.sigma[name]))
-        offsets = {k.split(":", 1)[1]: {"value": v, "stderr": corr.fit.stderr(k)}
+        offsets = {k.split(":", 1)[1]: _offset_entry(corr, k, v)
                    for k, v in corr.fit.estimates.items() if k.startswith(sf.name + ":")}
         corr.per_log[sf.name] = {"channels": per, "offsets": offsets, **corr.mesh[sf.name]}
         corr.stretches += failing_stretches(log, sf, corr.options)
@@ -899,7 +953,36 @@ def analyse(corr: Correlation) -> None:
         m, d, r = (np.concatenate([p[i] for p in parts]) for i in range(3))
         corr.channels[ch] = _metrics(m, d, r, float(np.mean([p[3] for p in parts])))
     corr.envelope = envelope(corr)
-    corr.findings = findings(corr)
+    corr.findings = offsets_at_bound(corr) + findings(corr)
+
+
+OFFSET_OF = {o.offset: o for o in OBSERVATIONS if o.offset}
+
+
+def _offset_entry(corr: Correlation, key: str, value: float) -> dict:
+    """A fitted sensor offset: value, standard error, prior, bound and whether it is on it."""
+    o = OFFSET_OF.get(key.split(":", 1)[1])
+    out = {"value": value, "stderr": corr.fit.stderr(key)}
+    if o is not None:
+        prior = corr.options.prior(o.channel)
+        bound = OFFSET_BOUND * prior
+        out.update(prior_sigma=prior, bound=bound, at_bound=bool(abs(value) > bound * 0.999))
+    return out
+
+
+def offsets_at_bound(corr: Correlation) -> list[str]:
+    """Findings for the sensor offsets that ended on their bounds."""
+    lines = []
+    for name, info in corr.per_log.items():
+        for key, o in info["offsets"].items():
+            if o.get("at_bound"):
+                ch = OFFSET_OF[key].channel
+                lines.append(f"{ch} of {name}: its sensor offset is on its bound "
+                             f"({o['value']:+.3g} {BY_CHANNEL[ch].unit}, {OFFSET_BOUND:g} x its "
+                             f"prior sigma {o['prior_sigma']:.3g}): the log differs from the model "
+                             "by more than a sensor offset can; check the channel's sign, unit "
+                             "and mounting, or the model (--offset-prior widens the prior)")
+    return lines
 
 
 def _operating(log, sf) -> dict[str, np.ndarray]:

@@ -22,7 +22,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mintime import __version__
-from mintime.correlate import BY_CHANNEL, Correlation, _operating
+from mintime.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, _operating
 from mintime.report import write_atomically
 from vehicle.context import G
 
@@ -84,9 +84,12 @@ def summary(corr: Correlation, spec) -> dict:
                      "threshold_sigma": o.threshold, "min_duration_s": o.min_duration,
                      "sigma_given": o.sigma, "free": list(o.free), "sensor_offsets": o.offsets,
                      "hessian": o.hessian,
+                     "offset_prior_sigma": {ch: o.prior(ch) for ch in OFFSET_PRIOR},
+                     "offset_bound_priors": OFFSET_BOUND,
                      "measurements": "on the mesh nodes: every k-th sample of each log "
                                      "(logs[].decimation); samples between nodes not used"},
         "solver": {"status": st["status"], "iterations": st["iterations"],
+                   "stages": st.get("stages"), "failed_logs": st.get("failed") or [],
                    "solve_time_s": st["solve_time_s"], **corr.timings},
         "mintime_version": __version__,
         "created": datetime.now().astimezone().isoformat(timespec="seconds"),

@@ -44,8 +44,15 @@ from vehicle.parameters import VehicleSpec
 WHEELS = ("fl", "fr", "rl", "rr")
 CONSISTENT_SPEED = 5.0   # m/s: the guess solves the model's equations above this speed
 FIXED = ("v_x", "psi_dot", "f_brake_pedal", "x_pos", "y_pos", "psi")   # from the log
-PRIOR_WEIGHT = 0.01      # weight of the measured inputs in the quasi-static solve (per scale)
+# Weights in the quasi-static solve: the measured inputs' priors (per unit of their scale:
+# 0.1 rad of steering weighs as 0.03 rad/s^2 of yaw acceleration, so a saturated front axle,
+# insensitive to steering, keeps the measured angle), and Newton's law (always solvable for the
+# accelerations, so it holds and the state equations take what the log cannot give).
+PRIOR_WEIGHT = 3.0
+NEWTON_WEIGHT = 100.0
+SHIFT_WEIGHT = 0.1       # per rad/s of a wheel pair's common spin change (:class:`_QuasiStatic`)
 LM_ITERATIONS = 40
+GUESS_RATE = 10.0        # Hz: the quasi-static solve (interpolated between: the fit refines it)
 
 
 def smooth(values: np.ndarray, n: int) -> np.ndarray:
@@ -90,9 +97,11 @@ def _mean_rate(t: np.ndarray, v: np.ndarray, sel: np.ndarray, window: int) -> fl
     return float((np.mean(v[b]) - np.mean(v[a])) / dt) if dt > 0 else 0.0
 
 
-def offset_guesses(log, offsets: set[str], v_y: np.ndarray | None = None) -> dict[str, float]:
+def offset_guesses(log, offsets: set[str], v_y: np.ndarray | None = None,
+                   rear: float = 0.0) -> dict[str, float]:
     """Kinematic first values of the sensor offsets named in ``offsets`` (see the module
-    docstring); an offset the log cannot show from kinematics alone is 0."""
+    docstring); an offset the log cannot show from kinematics alone is 0.  Without ``v_y``, the
+    low-speed turn's ``v_y = rear r`` (``rear``: the CG's distance to the rear axle)."""
     ch, t = log.channels, np.asarray(log.t, float)
     n = max(1, int(round(0.5 * log.sample_rate)))
     speed = np.asarray(ch["speed"], float)
@@ -107,7 +116,9 @@ def offset_guesses(log, offsets: set[str], v_y: np.ndarray | None = None) -> dic
         if "offset_yaw_rate" in offsets:
             out["offset_yaw_rate"] = bias
         r_true = np.asarray(ch["yaw_rate"], float) - bias
-    vy = np.zeros_like(t) if v_y is None else v_y
+    r_kin = r_true if r_true is not None else np.asarray(ch.get("yaw_rate", np.zeros_like(t)),
+                                                         float)
+    vy = rear * r_kin if v_y is None else v_y
     if "offset_ay" in offsets and "ay" in ch and r_true is not None and sel.any():
         out["offset_ay"] = float(np.mean((np.asarray(ch["ay"], float) - speed * r_true)[sel]) -
                                  _mean_rate(t, vy, sel, window))
@@ -118,12 +129,13 @@ def offset_guesses(log, offsets: set[str], v_y: np.ndarray | None = None) -> dic
     return out
 
 
-def guess_table(log, spec: VehicleSpec, yaw_offset: float = 0.0) -> dict[str, np.ndarray]:
+def guess_table(log, spec: VehicleSpec, yaw_offset: float = 0.0, ax_offset: float = 0.0,
+                ay_offset: float = 0.0) -> dict[str, np.ndarray]:
     """States and algebraics as the log shows them, before the quasi-static solve: speed, yaw
     rate (less ``yaw_offset``) and inputs as measured (smoothed over 0.1 s), the path's yaw
     rate where no gyro is logged, the kinematic side-slip and wheel spins, the pose from the
-    position channels, and the measured derivatives ``d_v_x``, ``d_psi_dot`` (smoothed over
-    0.5 s)."""
+    position channels, the measured derivatives ``d_v_x``, ``d_psi_dot`` (smoothed over
+    0.5 s) and the accelerometers ``ax_meas``, ``ay_meas`` less their offsets (over 0.25 s)."""
     ch, t = log.channels, np.asarray(log.t, float)
     n = max(1, int(round(0.1 * log.sample_rate)))
     sm = {k: smooth(np.asarray(v, float), n) for k, v in ch.items()}
@@ -145,6 +157,10 @@ def guess_table(log, spec: VehicleSpec, yaw_offset: float = 0.0) -> dict[str, np
     table["d_v_x"] = smooth(np.gradient(smooth(speed, n_d), t), n_d)
     table["d_psi_dot"] = smooth(np.gradient(smooth(r, n_d), t), n_d)
     table["a_x"] = table["d_v_x"] - table["v_y"] * r
+    n_a = max(1, int(round(0.25 * log.sample_rate)))
+    for c, off in (("ax", ax_offset), ("ay", ay_offset)):      # the accelerometers, no lag
+        if c in ch:
+            table[f"{c}_meas"] = smooth(np.asarray(ch[c], float), n_a) - off
     for w in WHEELS:
         if f"wheel_speed_{w}" in sm:
             table[f"omega_{w}"] = sm[f"wheel_speed_{w}"]
@@ -160,72 +176,101 @@ def guess_table(log, spec: VehicleSpec, yaw_offset: float = 0.0) -> dict[str, np
 
 class _QuasiStatic:
     """The quasi-static equations of ``model`` at one sample, mapped over many (see the module
-    docstring): unknowns ``w`` (scaled), the sample's fixed values ``c`` and targets."""
+    docstring): unknowns ``w`` (scaled), the sample's fixed values ``c`` and targets.
 
-    def __init__(self, model: Model, n: int):
+    States in ``fixed`` come from the log.  A wheel pair whose spins are both logged (in
+    ``fixed``) gets one unknown, a common change of the pair's spins (``shift_front``,
+    ``shift_rear``, weighed towards 0 by :data:`SHIFT_WEIGHT`), and one equation, the pair's
+    summed spin equation: the logged slips near the grip limit (a launch, the skid-pad's exits)
+    keep the guess on the measured branch of the tyre curve, and the shift removes the bias
+    the smoothed noise of the wheel speeds would put on the longitudinal force.
+    """
+
+    def __init__(self, model: Model, n: int, fixed: tuple[str, ...] = FIXED,
+                 accelerometers: tuple[str, ...] = ()):
         states = model.names("states")
-        self.unknown_x = [s for s in states if s not in FIXED]
+        self.fixed, self.model = fixed, model
+        algs = model.names("algebraics")
+        self.acc = tuple(a for a in accelerometers if {"ax": "a_x", "ay": "a_y"}[a] in algs)
+        self.unknown_x = [s for s in states if s not in fixed]
         self.priors = [s for s in ("delta_sw", "throttle") if s in self.unknown_x]
-        self.model = model
+        self.shifts = [a for a in ("front", "rear") if all(
+            f"omega_{a[0]}{side}" in fixed for side in "lr")]
         sx = {v.name: v.scale for v in model.states}
-        self.scale = np.array([sx[s] for s in self.unknown_x] +
+        self.scale = np.array([sx[s] for s in self.unknown_x] + [60.0] * len(self.shifts) +
                               [v.scale for v in model.algebraics])
-        nw = len(self.scale)
-        w, c = ca.SX.sym("w", nw), ca.SX.sym("c", len(FIXED) + 2 + len(self.priors))
+        nw, nu_x, nf = len(self.scale), len(self.unknown_x) + len(self.shifts), len(fixed)
+        w, c = ca.SX.sym("w", nw), ca.SX.sym("c", nf + 2 + len(self.acc) + len(self.priors))
         phys = w * self.scale
-        val = dict(zip(self.unknown_x, ca.vertsplit(phys[:len(self.unknown_x)])))
-        fixed = dict(zip(FIXED, ca.vertsplit(c[:len(FIXED)])))
-        d_vx, d_r = c[len(FIXED)], c[len(FIXED) + 1]
-        meas = c[len(FIXED) + 2:]
-        # v_x from the measured speed (kept in c as "v_x") and the unknown side-slip velocity
-        spd = fixed["v_x"]
-        vy = val.get("v_y", 0.0)
-        fixed["v_x"] = ca.sqrt(ca.fmax(spd**2 - vy**2, 0.01 * spd**2 + 1e-6))
-        x = ca.vertcat(*[val[s] if s in val else fixed.get(s, 0.0) for s in states])
-        z = phys[len(self.unknown_x):]
+        val = dict(zip(self.unknown_x + [f"shift_{a}" for a in self.shifts],
+                       ca.vertsplit(phys[:nu_x])))
+        given = dict(zip(fixed, ca.vertsplit(c[:nf])))
+        d_vx, d_r = c[nf], c[nf + 1]
+        acc = dict(zip(self.acc, ca.vertsplit(c[nf + 2:nf + 2 + len(self.acc)])))
+        meas = c[nf + 2 + len(self.acc):]
+        for a in self.shifts:
+            for side in "lr":
+                given[f"omega_{a[0]}{side}"] = given[f"omega_{a[0]}{side}"] + val[f"shift_{a}"]
+        # v_x from the measured speed (given as "v_x") and the unknown side-slip velocity
+        spd, vy = given["v_x"], val.get("v_y", 0.0)
+        given["v_x"] = ca.sqrt(ca.fmax(spd**2 - vy**2, 0.01 * spd**2 + 1e-6))
+        x = ca.vertcat(*[val[s] if s in val else given.get(s, 0.0) for s in states])
+        z = phys[nu_x:]
         u = ca.DM.zeros(len(model.controls))
         p = ca.SX.sym("p", len(model.parameters))
         xdot = model.f(x, u, z, p)
+        spin = {s: (xdot[i] - x[i] * d_vx / ca.fmax(given["v_x"], 1.0)) / sx[s]
+                for i, s in enumerate(states) if s.startswith("omega_")}
+        zs = dict(zip(algs, ca.vertsplit(z)))
         rows = []
         for i, s in enumerate(states):
-            if s == "v_x":
-                rows.append((xdot[i] - d_vx) / 1.0)
+            if s == "v_x":       # the accelerometer measures the body acceleration itself
+                rows.append(zs["a_x"] - acc["ax"] if "ax" in acc else xdot[i] - d_vx)
+            elif s == "v_y" and "ay" in acc:
+                rows.append(zs["a_y"] - acc["ay"])
             elif s == "psi_dot":
-                rows.append((xdot[i] - d_r) / 1.0)
-            elif s.startswith("omega_"):
-                rows.append((xdot[i] - x[i] * d_vx / ca.fmax(fixed["v_x"], 1.0)) / sx[s])
+                rows.append(xdot[i] - d_r)
+            elif s in spin and s in self.unknown_x:
+                rows.append(spin[s])
             elif s in self.unknown_x and s not in ("delta_sw", "throttle"):
                 rows.append(xdot[i] / sx[s])
+        for a in self.shifts:
+            rows.append(spin[f"omega_{a[0]}l"] + spin[f"omega_{a[0]}r"])
+            rows.append(SHIFT_WEIGHT * val[f"shift_{a}"])
         if len(model.residuals):
             sres = np.array([r.scale for r in model.residuals])
-            rows.append(model.g(x, u, z, p) / sres)
+            rows.append(NEWTON_WEIGHT * model.g(x, u, z, p) / sres)
         for k, s in enumerate(self.priors):
             rows.append(PRIOR_WEIGHT * (val[s] - meas[k]) / sx[s])
         res = ca.vertcat(*rows)
         self.f = ca.Function("quasi_static", [w, c, p], [res, ca.jacobian(res, w)]).map(n)
-        self.cost = ca.Function("quasi_static_cost", [w, c, p], [ca.sumsqr(res)]).map(n)
-        self.nw, self.nc = nw, c.numel()
-        x_all = ca.Function("x_of", [w, c, p], [x]).map(n)
-        self.states_of = x_all
+        self.nw, self.n_states = nw, nu_x
+        self.states_of = ca.Function("x_of", [w, c, p], [x]).map(n)
 
     def columns(self, table: dict, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start values ``W`` (scaled) and fixed values ``C`` at the samples ``idx``."""
         k = len(idx)
-        W = np.array([np.asarray(table.get(n, np.zeros(1)), float)[idx] if n in table else
-                      np.zeros(k) for n in (*self.unknown_x, *self.model.names("algebraics"))])
+        W = np.array([np.asarray(table[n], float)[idx] if n in table else np.zeros(k)
+                      for n in (*self.unknown_x, *(f"shift_{a}" for a in self.shifts),
+                                *self.model.names("algebraics"))])
         W = W / self.scale[:, None]
         C = np.array([np.asarray(table[n], float)[idx] if n in table else np.zeros(k)
-                      for n in FIXED] +
+                      for n in self.fixed] +
                      [table["d_v_x"][idx], table["d_psi_dot"][idx]] +
+                     [table[f"{a}_meas"][idx] for a in self.acc] +
                      [table[s][idx] for s in self.priors])
         return W, C
 
 
 def quasi_static(model: Model, table: dict[str, np.ndarray], every: int,
-                 p: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                 p: np.ndarray | None = None, measured: tuple[str, ...] = ()
+                 ) -> dict[str, np.ndarray]:
     """``table`` with the unknown states and the algebraics replaced by the model's
     quasi-static solution at every ``every``-th sample above :data:`CONSISTENT_SPEED`
-    (interpolated between), ``v_x`` from the speed and that side-slip."""
+    (its change of a logged value interpolated between, so that the log's fast content stays),
+    ``v_x`` from the speed and that side-slip.  The states in
+    ``measured`` (wheel spins a log has) keep their table values and drop their equations:
+    near the grip limit a measured slip is a better guess than the steady one."""
     n_all = len(table["v_x"])
     idx = np.arange(0, n_all, every)
     if idx[-1] != n_all - 1:
@@ -234,7 +279,8 @@ def quasi_static(model: Model, table: dict[str, np.ndarray], every: int,
     if not fast.any() or "v_y" not in model.names("states"):
         return table
     idx = idx[fast]
-    qs = _QuasiStatic(model, len(idx))
+    qs = _QuasiStatic(model, len(idx), FIXED + tuple(measured),
+                      tuple(a for a in ("ax", "ay") if f"{a}_meas" in table))
     p = model.parameter_values() if p is None else p
     P = np.repeat(np.asarray(p, float).reshape(-1, 1), len(idx), 1)
     W, C = qs.columns(table, idx)
@@ -244,9 +290,14 @@ def quasi_static(model: Model, table: dict[str, np.ndarray], every: int,
     t_all = np.arange(n_all)
     keep = table["v_x"] >= CONSISTENT_SPEED
     for i, name in enumerate(model.names("states")):
-        if name in qs.unknown_x or name == "v_x":
-            out[name] = np.where(keep, np.interp(t_all, idx, X[i]), table.get(name, 0.0))
-    nxu = len(qs.unknown_x)
+        if not (name in qs.unknown_x or name == "v_x" or name.startswith("omega_")):
+            continue
+        if name in table:    # the solve's change, interpolated: the log's fast content kept
+            new = table[name] + np.interp(t_all, idx, X[i] - table[name][idx])
+        else:
+            new = np.interp(t_all, idx, X[i])
+        out[name] = np.where(keep, new, table.get(name, 0.0))
+    nxu = qs.n_states
     for i, v in enumerate(model.algebraics):
         out[v.name] = np.where(keep, np.interp(t_all, idx, W[nxu + i] * v.scale),
                                table.get(v.name, 0.0))
@@ -257,7 +308,8 @@ def _box(model: Model, qs: _QuasiStatic) -> tuple[np.ndarray, np.ndarray]:
     """Scaled bounds of the unknowns (the states' and algebraics' declared bounds; ``v_y`` held
     within a side-slip of 0.3 rad)."""
     b = {v.name: (v.lb, v.ub) for v in (*model.states, *model.algebraics)}
-    names = (*qs.unknown_x, *model.names("algebraics"))
+    b.update({f"shift_{a}": (-np.inf, np.inf) for a in qs.shifts})
+    names = (*qs.unknown_x, *(f"shift_{a}" for a in qs.shifts), *model.names("algebraics"))
     lo = np.array([b[n][0] for n in names]) / qs.scale
     hi = np.array([b[n][1] for n in names]) / qs.scale
     return lo, hi
@@ -267,31 +319,45 @@ def _levenberg_marquardt(qs: _QuasiStatic, W: np.ndarray, C: np.ndarray, P: np.n
                          box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """Damped Gauss-Newton on every sample at once: a step is taken where it lowers that
     sample's cost (its damping then falls), else refused (its damping rises); the unknowns
-    are kept inside ``box`` and the side-slip within 0.3 rad of the speed."""
+    are kept inside ``box`` and the side-slip within 0.3 rad of the speed.  Stops after two
+    iterations in which no sample's cost fell by more than 1e-8 of itself."""
     lo, hi = (np.broadcast_to(b[:, None], W.shape) for b in box)
     iy = qs.unknown_x.index("v_y") if "v_y" in qs.unknown_x else None
-    speed = C[FIXED.index("v_x")]
+    speed = C[qs.fixed.index("v_x")]
     if iy is not None:
         lo, hi = lo.copy(), hi.copy()
         lo[iy] = np.maximum(lo[iy], -0.3 * speed / qs.scale[iy])
         hi[iy] = np.minimum(hi[iy], 0.3 * speed / qs.scale[iy])
     W = np.clip(W, lo, hi)
     lam = np.full(W.shape[1], 1e-2)
-    cost = np.array(qs.cost(W, C, P)).ravel()
+    r, J = _evaluate(qs, W, C, P)
+    cost = np.sum(r**2, axis=0)
+    still = 0
     for _ in range(LM_ITERATIONS):
-        r, J = qs.f(W, C, P)
-        r = np.array(r)
-        J = np.array(J).reshape(r.shape[0], W.shape[1], qs.nw).transpose(1, 0, 2)
         JtJ = np.einsum("kij,kil->kjl", J, J)
         diag = np.einsum("kjj->kj", JtJ)
         A = JtJ + (lam[:, None] * (diag + 1e-6))[:, :, None] * np.eye(qs.nw)
         b = np.einsum("kij,ik->kj", J, r)
         trial = np.clip(W - np.linalg.solve(A, b[..., None])[..., 0].T, lo, hi)
-        c_new = np.array(qs.cost(trial, C, P)).ravel()
-        better = c_new < cost
+        r_t, J_t = _evaluate(qs, trial, C, P)
+        c_t = np.sum(r_t**2, axis=0)
+        better = c_t < cost
+        gain = np.where(better, cost - c_t, 0.0)
         W = np.where(better, trial, W)
-        cost = np.where(better, c_new, cost)
+        r = np.where(better, r_t, r)
+        J = np.where(better[:, None, None], J_t, J)
+        cost = np.where(better, c_t, cost)
         lam = np.where(better, np.maximum(lam / 3.0, 1e-7), np.minimum(lam * 4.0, 1e7))
-        if np.all(cost < 1e-16):
+        still = still + 1 if np.all(gain <= 1e-8 * cost + 1e-16) else 0
+        if still >= 2:           # two iterations in a row without a gain anywhere
             break
     return W
+
+
+def _evaluate(qs: _QuasiStatic, W: np.ndarray, C: np.ndarray, P: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The residuals (rows x samples) and Jacobians (samples x rows x unknowns) at ``W``."""
+    r, J = qs.f(W, C, P)
+    r = r.full()
+    J = J.full().reshape(r.shape[0], W.shape[1], qs.nw).transpose(1, 0, 2)
+    return r, J

@@ -980,14 +980,15 @@ def independent(problem: FitProblem) -> bool:
 
 
 def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None,
-                   stages: list[dict] | None = None
+                   strategy: Callable[[EstimationSolver], FitResult] | None = None
                    ) -> tuple[FitResult, list[tuple[EstimationSolver, FitResult]]]:
     """Solve a problem whose segments are :func:`independent` one segment at a time and merge
     the results into the :class:`FitResult` of the whole (chi^2, residual and fitted-value
     counts add up, the local parameters' covariance is block-diagonal; ``stats``: the worst
     status, the largest iteration count, summed times, and ``failed``: the names of the
     segments that did not converge -- every segment is solved, so all of them are named).
-    ``stages``: solve each segment by :meth:`EstimationSolver.solve_staged`.  The segments
+    ``strategy``: how a segment's solver is solved (default :meth:`EstimationSolver.solve`
+    from the guess; e.g. stages, restarts).  The segments
     share one compiled derivative library.  Also returns each segment's solver and result (for
     score tests)."""
     import dataclasses
@@ -998,7 +999,7 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None
     for seg in problem.segments:
         sub = dataclasses.replace(problem, segments=[seg])
         solver = EstimationSolver(EstimationTranscription(sub), ipopt, progress)
-        parts.append((solver, solver.solve_staged(stages) if stages else solver.solve()))
+        parts.append((solver, strategy(solver) if strategy else solver.solve()))
     results = [r for _, r in parts]
     ng = len(problem.free)
     names = list(problem.free) + [n for r in results for n in r.names[ng:]]

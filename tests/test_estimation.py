@@ -366,3 +366,43 @@ def test_refused_ipopt_option_of_a_fit_is_named(option, detail):
     with pytest.raises(InputError, match=rf"IPOPT refused its options \['{list(option)[0]}'\] "
                                          rf"\(.*{detail}"):
         EstimationSolver(tr, option).solve()
+
+
+def test_a_gaussian_prior_combines_with_the_data_as_the_closed_form_says():
+    """With k held the model is linear in the offset c, the initial state and the inputs, so
+    the fit is a linear-Gaussian estimate: a prior N(0, s^2) on c gives the posterior of the
+    closed form, mean c_data v^-1 / (v^-1 + s^-2) and variance 1 / (v^-1 + s^-2), with
+    (c_data, v) the fit without the prior (tolerance 1e-3 relative: IPOPT's 1e-8 tolerance and
+    the 1e-8 input regularisation).  chi^2 counts the data only: the prior's term is the rest
+    of the objective.  Held at its guess by a stage, then freed warm, the offset ends where a
+    one-stage fit ends."""
+    t = np.linspace(0.0, 4.0, 81)
+    seg = _segment("a", t, offset=0.1, rng=np.random.default_rng(7))
+    free = {"k": (K_TRUE, K_TRUE)}
+    plain = fit(FitProblem(_model(), [seg], ("y_x", "s"), free=free, local={"c": (-1.0, 1.0)},
+                           regularisation={"u": 1e-8}))
+    c_data, v = plain.estimates["a:c"], plain.stderr("a:c") ** 2
+    s = 2.0 * np.sqrt(v)
+    pb = FitProblem(_model(), [seg], ("y_x", "s"), free=free, local={"c": (-1.0, 1.0)},
+                    regularisation={"u": 1e-8}, priors={"c": (0.0, s)})
+    solver = EstimationSolver(EstimationTranscription(pb))
+    res = solver.solve()
+    assert res.stats["success"]
+    w = (1 / v) / (1 / v + 1 / s**2)
+    assert res.estimates["a:c"] == pytest.approx(w * c_data, rel=1e-3)
+    assert res.stderr("a:c") ** 2 == pytest.approx(1 / (1 / v + 1 / s**2), rel=1e-3)
+    prior_term = 0.5 * (res.estimates["a:c"] / s) ** 2
+    assert res.stats["objective"] == pytest.approx(0.5 * res.chi2 + prior_term, rel=1e-6,
+                                                   abs=1e-6)
+    staged = solver.solve_staged([{"local": {"c": "guess"}}, {}])
+    assert [st["status"] for st in staged.stats["stages"]] == ["Solve_Succeeded"] * 2
+    assert staged.estimates["a:c"] == pytest.approx(res.estimates["a:c"], abs=1e-7)
+
+
+def test_priors_must_be_on_free_parameters_with_a_positive_sigma():
+    t = np.linspace(0.0, 1.0, 11)
+    with pytest.raises(ValueError, match="not free parameters"):
+        FitProblem(_model(), [_segment("a", t)], ("y_x",), priors={"c": (0.0, 1.0)})
+    with pytest.raises(ValueError, match="positive sigma"):
+        FitProblem(_model(), [_segment("a", t)], ("y_x",), local={"c": (-1.0, 1.0)},
+                   priors={"c": (0.0, 0.0)})
