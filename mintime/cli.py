@@ -393,7 +393,8 @@ def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
         rigid_opt = runner.run(event, spec.with_values(compliance=False)).solution
         results = sim.both_cases(spec, event, None, rigid_opt)
     else:
-        results = sim.both_cases(spec, event, sim.read_inputs(args.inputs))
+        inputs = sim.read_inputs(args.inputs, sim.input_bounds(spec))
+        results = sim.both_cases(spec, event, inputs)
     if args.out is not None:
         sim.write_logs(results, args.out)
     print(format_simulation(event.name, results), file=stdout)

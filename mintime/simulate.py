@@ -6,7 +6,10 @@ read from a CSV with a time column (``t [s]``) and input columns named as mintim
 (``delta_sw [rad]`` or ``delta_sw_deg [deg]``, ``throttle [-]`` or ``throttle_pct [%]``,
 ``f_brake_pedal [N]`` or ``f_brake_pedal_kg [kg]``), so a result's ``channels.csv`` -- or a
 logged run with those headers -- can be replayed.  The model is the optimiser's own (rates of the
-inputs are its controls: piecewise-linear inputs give piecewise-constant rates).
+inputs are its controls: piecewise-linear inputs give piecewise-constant rates).  Inputs the car
+cannot have are refused, as the optimiser's bounds (:func:`input_bounds`): a brake pedal force
+below 0 or above ``brake_force_max``, a throttle outside 0..1, a steering wheel angle beyond
+``steering_wheel_max``, within float noise (:data:`TOLERANCE`).
 """
 
 from __future__ import annotations
@@ -69,10 +72,67 @@ LIMITS = {"delta_sw": (4 * np.pi, "rad", "two turns of the steering wheel; likel
                             "unit: give N or 'f_brake_pedal_kg [kg]'")}
 INPUTS_HINT = ("a CSV with a header row 't [s]', 'delta_sw [rad]', 'throttle [-]', "
                "'f_brake_pedal [N]'")
+# Float noise allowed beyond an input's range, as a fraction of the range's span: mintime's own
+# outputs stay inside the bounds to ~1e-8 (IPOPT's bound_relax_factor 1e-8 on scaled variables;
+# IDAS integrates the inputs from their rates at abstol/reltol 1e-8), e.g. a pedal force of
+# -1e-9 N in a replayed channels.csv; 1e-6 of the span (1e-3 N of a 1000 N pedal, 1e-6 of the
+# throttle) passes that noise and is far below any sensor's resolution (synth.NOISE: 5 N of
+# pedal force, 0.003 of throttle), so no real excursion is let through.  A range open at one
+# end (no vehicle given) takes a span of 1 (SI).
+TOLERANCE = 1e-6
 
 
-def _rows(path: str, lines: list[tuple[int, str]], width: int) -> np.ndarray:
-    """``(n, width)`` numbers of the data lines; InputError naming the line."""
+def input_bounds(spec=None) -> dict[str, tuple[float, float, str]]:
+    """Allowed range (SI) of each driver input and why: the throttle a pedal position 0..1,
+    the brake pedal force 0..``driver.brake_force_max`` (a pedal pushes, it cannot pull), the
+    steering wheel within +-``driver.steering_wheel_max`` -- the bounds the optimiser's inputs
+    have (``vehicle/driver.py``).  Without a vehicle ``spec`` only the car-independent ends
+    hold (no steering limit, no largest pedal force)."""
+    sw = np.inf if spec is None else float(spec["steering_wheel_max"])
+    f_max = np.inf if spec is None else float(spec["brake_force_max"])
+    car = ("", "") if spec is None else (
+        f"either way up to driver.steering_wheel_max = {sw:.6g} rad of the vehicle file",
+        f"; at most driver.brake_force_max = {f_max:.6g} N of the vehicle file")
+    return {"delta_sw": (-sw, sw, car[0] or "any car's steering wheel"),
+            "throttle": (0.0, 1.0, "a pedal position from released to floored"),
+            "f_brake_pedal": (0.0, f_max, f"a pedal pushes, it cannot pull{car[1]}")}
+
+
+def _unit(cell: str) -> str:
+    """The unit of a header cell 'name [unit]' ('' without one)."""
+    return cell.partition("[")[2].rstrip("]").strip()
+
+
+def _span(lo: float, hi: float, unit: str) -> str:
+    """``"0 .. 100 %"`` (``"0 .. inf N"`` open at one end): a range in a column's unit, ``-``
+    left out."""
+    return f"{lo:.6g} .. {hi:.6g}" + ("" if unit in ("", "-") else f" {unit}")
+
+
+def _check_range(path: str, cell: str, numbers: list[int], t: np.ndarray, raw: np.ndarray,
+                 factor: float, bounds: tuple[float, float, str]) -> None:
+    """InputError at the first value of a column (``raw``, in its own unit; ``factor`` to SI)
+    outside ``bounds`` (SI) by more than :data:`TOLERANCE` of the span, naming the column, the
+    line, the time, the value and the range in the column's unit."""
+    lo, hi, why = bounds
+    span = hi - lo if np.isfinite(hi - lo) else 1.0
+    si = raw * factor
+    bad = np.flatnonzero((si < lo - TOLERANCE * span) | (si > hi + TOLERANCE * span))
+    if bad.size == 0:
+        return
+    k = int(bad[0])
+    unit = _unit(cell)
+    shown = f"{raw[k]:.6g}" + ("" if unit in ("", "-") else f" {unit}")
+    raise InputError(f"inputs file '{path}' line {numbers[k]} (t = {t[k]:.6g} s): column "
+                     f"'{cell}' = {shown} is outside {_span(lo / factor, hi / factor, unit)} "
+                     f"({why}); correct the value or clip it to the range")
+
+
+def _rows(path: str, lines: list[tuple[int, str]], header: list[str],
+          allowed: dict[int, str] | None = None) -> np.ndarray:
+    """``(n, len(header))`` numbers of the data lines; InputError naming the line (and the
+    column of a non-finite cell, with its range ``allowed[column]`` if given)."""
+    width = len(header)
     data = np.empty((len(lines), width))
     for k, (number, line) in enumerate(lines):
         cells = line.split(",")
@@ -85,8 +145,11 @@ def _rows(path: str, lines: list[tuple[int, str]], width: int) -> np.ndarray:
             raise InputError(f"inputs file '{path}' line {number}: non-numeric cell in "
                              f"{line[:60]!r}; every cell must be a number") from None
         if not np.all(np.isfinite(data[k])):
-            raise InputError(f"inputs file '{path}' line {number}: a cell is not a finite number "
-                             "(nan, inf or too large); give every value as a number")
+            i = int(np.flatnonzero(~np.isfinite(data[k]))[0])
+            within = f" within {allowed[i]}" if allowed and i in allowed else ""
+            raise InputError(f"inputs file '{path}' line {number}: column "
+                             f"'{header[i].strip()}' = {cells[i].strip()[:30]!r} is not a finite "
+                             f"number (nan, inf or too large); give a number{within}")
     return data
 
 
@@ -106,13 +169,17 @@ def _time(path: str, t: np.ndarray) -> np.ndarray:
     return t - t[0]
 
 
-def read_inputs(path: str) -> DriverInputs:
+def read_inputs(path: str, bounds: dict | None = None) -> DriverInputs:
     """Driver inputs from a CSV (see the module docstring); InputError naming what is wrong.
 
     Refused besides a file that cannot be read as text (:func:`tracks.loaders.read_text_file`):
     a missing time column, rows of another length than the header, non-numeric or non-finite
     cells, times not strictly increasing or spanning more than :data:`MAX_SPAN` (a column in
-    milliseconds is named as such), inputs beyond :data:`LIMITS` (with the likely unit).
+    milliseconds is named as such), inputs beyond :data:`LIMITS` (with the likely unit), and
+    inputs outside ``bounds`` (:func:`input_bounds` of the car; default: of any car) by more
+    than :data:`TOLERANCE` -- a negative pedal force, a throttle outside 0..1 (0..100 %), a
+    steering wheel angle beyond ``driver.steering_wheel_max`` -- naming the column, the line,
+    the time, the value and the range in the column's unit.
     """
     from tracks.loaders import read_text_file
 
@@ -128,8 +195,13 @@ def read_inputs(path: str) -> DriverInputs:
     if len(lines) < 3:
         raise InputError(f"inputs file '{path}' needs at least two rows of numbers and no "
                          "empty or non-numeric cells")
-    data = _rows(path, lines[1:], len(header))
-    t = _time(path, data[:, ti] * TIME_UNITS[" ".join(header[ti].split())])
+    bounds = input_bounds() if bounds is None else bounds
+    allowed = {i: _span(bounds[name][0] / f, bounds[name][1] / f, _unit(header[i]))
+               for name, (i, f) in columns.items()}
+    data = _rows(path, lines[1:], header, allowed)
+    t_file = data[:, ti] * TIME_UNITS[" ".join(header[ti].split())]
+    t = _time(path, t_file)
+    numbers = [n for n, _ in lines[1:]]
     values = {}
     for name, (i, factor) in columns.items():
         values[name] = data[:, i] * factor
@@ -138,6 +210,8 @@ def read_inputs(path: str) -> DriverInputs:
         if worst > limit:
             raise InputError(f"inputs file '{path}': {name} reaches {worst:.4g} {unit}, beyond "
                              f"{limit:.4g} {unit} ({why})")
+        _check_range(path, header[i].strip(), numbers, t_file, data[:, i], factor,
+                     bounds[name])
     return DriverInputs(t, values)
 
 

@@ -135,7 +135,9 @@ HEAD = "t [s],delta_sw [rad],throttle [-],f_brake_pedal [N]\n"
      r"milliseconds"),
     (HEAD + "0,0,0.5,0\n1e9,0,0.5,0\n", r"span 1e\+09 s, more than the 300 s a replay may last$"),
     (HEAD + "0,0,0.5,0\n1,0,0.5\n", r"line 3: 3 cells, the header has 4"),
-    (HEAD + "0,0,0.5,0\n1,0,1e400,0\n", r"line 3: a cell is not a finite number"),
+    (HEAD + "0,0,0.5,0\n1,0,1e400,0\n", r"line 3: column 'throttle \[-\]' = '1e400' is not a "
+                                        r"finite number \(nan, inf or too large\); give a number "
+                                        r"within 0 \.\. 1$"),
     (HEAD + "0,30,0.5,0\n1,0,0.5,0\n", r"delta_sw reaches 30 rad.*likely degrees"),
     (HEAD + "0,0,50,0\n1,0,0.5,0\n", r"throttle reaches 50 -.*likely %"),
     (HEAD + "0,0,0.5,9000\n1,0,0.5,0\n", r"f_brake_pedal reaches 9000 N"),
@@ -163,3 +165,71 @@ def test_inputs_file_that_is_no_text(tmp_path):
         read_inputs(str(path))
     with pytest.raises(InputError, match="is a directory"):
         read_inputs(str(tmp_path))
+
+
+# ------------------------------------------------------- inputs outside what the car can do
+CAR_HEAD = "t [s],delta_sw_deg [deg],throttle_pct [%],f_brake_pedal [N]\n"
+
+
+@pytest.mark.parametrize("rows, match", [
+    ("0,0,50,0\n1.5,0,50,-1000\n",
+     r"line 3 \(t = 1\.5 s\): column 'f_brake_pedal \[N\]' = -1000 N is outside 0 \.\. 1000 N "
+     r"\(a pedal pushes, it cannot pull; at most driver\.brake_force_max = 1000 N of the vehicle "
+     r"file\); correct the value"),
+    ("0,0,50,0\n1,0,50,1200\n",
+     r"line 3 \(t = 1 s\): column 'f_brake_pedal \[N\]' = 1200 N is outside 0 \.\. 1000 N"),
+    ("0,0,-5,0\n1,0,50,0\n",
+     r"line 2 \(t = 0 s\): column 'throttle_pct \[%\]' = -5 % is outside 0 \.\. 100 % \(a pedal "
+     r"position from released to floored\)"),
+    ("0,0,50,0\n1,0,120,0\n", r"column 'throttle_pct \[%\]' = 120 % is outside 0 \.\. 100 %"),
+    ("0,0,50,0\n1,-120,50,0\n",
+     r"line 3 \(t = 1 s\): column 'delta_sw_deg \[deg\]' = -120 deg is outside -90\.0002 \.\. "
+     r"90\.0002 deg \(either way up to driver\.steering_wheel_max = 1\.5708 rad of the vehicle "
+     r"file\)"),
+    ("0,0,50,0\n1,nan,50,0\n",
+     r"line 3: column 'delta_sw_deg \[deg\]' = 'nan' is not a finite number .*give a number "
+     r"within -90\.0002 \.\. 90\.0002 deg"),
+    ("0,0,50,0\n1,0,50,inf\n",
+     r"line 3: column 'f_brake_pedal \[N\]' = 'inf' is not a finite number .*within 0 \.\. "
+     r"1000 N"),
+], ids=["pulled pedal", "pedal above brake_force_max", "negative throttle", "throttle > 100 %",
+        "steering beyond steering_wheel_max", "nan", "inf"])
+def test_simulate_refuses_inputs_the_car_cannot_have(capsys, tmp_path, rows, match):
+    """A brake pedal force below 0 (-1000 N: a pedal that pulls) or above the default car's
+    brake_force_max (1000 N), a throttle outside 0..100 %, a steering wheel angle beyond its
+    steering_wheel_max (1.5708 rad = 90.0002 deg) and non-finite cells: exit 2, one message
+    naming the column, the line and time, the value and the range in the column's unit."""
+    import re
+    path = _write(tmp_path, CAR_HEAD + rows)
+    assert main(["simulate", "skidpad", "--inputs", path]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err), err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_inputs_within_float_noise_of_the_bounds_are_accepted(tmp_path):
+    """Float noise of mintime's own outputs (a pedal at -1e-9 N, a throttle 1e-9 above 1, the
+    steering 1e-9 rad beyond its limit) is accepted and kept as it is: the tolerance is 1e-6 of
+    each range's span (TOLERANCE); -1e-2 N on a 1000 N pedal (1e-5 of the span) is not."""
+    from mintime.simulate import TOLERANCE, input_bounds
+    bounds = input_bounds(load())
+    sw = bounds["delta_sw"][1]
+    inp = read_inputs(_write(tmp_path, f"{HEAD}0,{sw + 1e-9},1.000000001,-1e-9\n1,0,0.5,0\n"),
+                      bounds)
+    assert inp.values["f_brake_pedal"][0] == -1e-9
+    assert TOLERANCE == 1e-6
+    with pytest.raises(InputError, match=r"'f_brake_pedal \[N\]' = -0\.01 N is outside "
+                                         r"0 \.\. 1000"):
+        read_inputs(_write(tmp_path, f"{HEAD}0,0,0.5,-0.01\n1,0,0.5,0\n"), bounds)
+
+
+def test_without_a_car_only_the_car_independent_ends_hold(tmp_path):
+    """read_inputs without bounds: a pulled pedal and a throttle above 1 are refused (no car
+    has them); 3 rad of steering (within LIMITS' two turns) and 3000 N of pedal pass."""
+    with pytest.raises(InputError, match=r"= -5 N is outside 0 \.\. inf N \(a pedal pushes, it "
+                                         r"cannot pull\)"):
+        read_inputs(_write(tmp_path, f"{HEAD}0,0,0.5,-5\n1,0,0.5,0\n"))
+    with pytest.raises(InputError, match=r"'throttle \[-\]' = 1\.2 is outside 0 \.\. 1 \("):
+        read_inputs(_write(tmp_path, f"{HEAD}0,0,1.2,0\n1,0,0.5,0\n"))
+    inp = read_inputs(_write(tmp_path, f"{HEAD}0,3,0.5,3000\n1,0,0.5,0\n"))
+    assert inp.values["delta_sw"][0] == 3.0
