@@ -606,3 +606,74 @@ def test_error_coefficient_shadowed_from_another_section(tmp_path):
                                          r"\[MDI_HEADER\]\)"):
         read_tir(path)
     assert read_tir(SHIPPED).get("MASS") == "kg"
+
+
+# ------------------------------------------------ [tyres.overrides] keys, signs, soft ranges
+def _car(tmp_path: Path, tir: Path = SHIPPED, overrides: str = "") -> Path:
+    """The default car with the tyre file ``tir`` and ``overrides`` (TOML lines) in
+    [tyres.overrides]."""
+    from vehicle.parameters import DEFAULT_VEHICLE
+    text = DEFAULT_VEHICLE.read_text().replace('tyre_file = "fs_10in.tir"',
+                                               f'tyre_file = "{tir.as_posix()}"')
+    if overrides:
+        text += f"\n[tyres.overrides]\n{overrides}\n"
+    path = tmp_path / "car.toml"
+    path.write_text(text)
+    return path
+
+
+def _refused(tmp_path: Path, capsys, monkeypatch, car: Path) -> str:
+    """stderr of ``mintime solve skidpad --vehicle car``, which must exit 2 before solving."""
+    import mintime.run
+    from mintime.cli import main
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("the file must be refused before solving")
+    monkeypatch.setattr(mintime.run, "run", no_run)
+    assert main(["solve", "skidpad", "--vehicle", str(car), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mintime: error: ") and err.count("\n") == 1 and "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize("line, match", [
+    ("PDY99 = 1.0", r"PDY99 = 1\.0 is not a coefficient of a Magic Formula \.tir file \(MF "
+                    r"5\.2 / 6\.1: .*\) nor a key of this file; correct the name or remove it; "
+                    r"did you mean 'PDY3', 'PDY2' or 'PDY1'\?$"),
+    ("PYD1 = 1.5", r"PYD1 = 1\.5 is not a coefficient .*; did you mean 'PDY1'\?$"),
+    ("lmuyy = 0.9", r"LMUYY = 0\.9 is not a coefficient .*; did you mean 'LMUY', 'LMY' or "
+                    r"'LMUX'\?$"),
+], ids=["no such coefficient", "two letters swapped", "lower case, one letter too many"])
+def test_override_of_no_tir_coefficient_is_refused(tmp_path, capsys, monkeypatch, line, match):
+    """An override key that no Magic Formula file has (PDY99) or a misspelt one (PYD1 for PDY1,
+    which would be added to the file's coefficients and never read): exit 2, naming the key, its
+    value and the close matches (a key with the same letters first)."""
+    err = _refused(tmp_path, capsys, monkeypatch, _car(tmp_path, overrides=line))
+    where = r"tyre file '.*fs_10in\.tir' \(\[tyres\.overrides\] of the vehicle file\): "
+    assert re.search(where + match, err.strip()), err
+
+
+def test_known_keys_cover_the_files_and_the_model():
+    """TIR_KEYS holds every numeric key of both test files and every coefficient
+    vehicle/tyre.py reads (found in its source: ``_p("PDX1")``, ``_lam("LMUX")``, ...)."""
+    from vehicle import tyre
+    from vehicle.tyre import TIR_KEYS
+    for path in FILES:
+        tir = read_tir(path)
+        numeric = {k for values in tir.sections.values() for k, v in values.items()
+                   if isinstance(v, float)}
+        assert numeric - TIR_KEYS == set(), path.name
+    source = Path(tyre.__file__).read_text()
+    read = set(re.findall(r"""(?:_p|_lam|\bp|number|_optional|(?<!sections\.)get)"""
+                          r"""\(["']([A-Z][A-Z0-9_]+)["']""", source))
+    assert len(read) > 100
+    assert read - TIR_KEYS == {"TYRESIDE"}    # a string, never a numeric override
+
+
+def test_overrides_of_scaling_factors_and_of_the_files_own_keys_are_accepted(tmp_path):
+    """Scaling factors are coefficients (LKY in the file, LMUV and LGAX of the format though
+    not in the file); a numeric key the file itself has may be overridden too."""
+    tir = read_tir(SHIPPED, overrides={"LKY": 1.1, "lmuv": 0.9, "LGAX": 1.0})
+    assert (tir.get("LKY"), tir.get("LMUV"), tir.get("LGAX")) == (1.1, 0.9, 1.0)
+    own = _broken(tmp_path, r"^(FNOMIN\s*=.*)$", r"\1\nTEAM_LOAD_FACTOR = 1.0")
+    assert read_tir(own, overrides={"TEAM_LOAD_FACTOR": 2.0}).get("TEAM_LOAD_FACTOR") == 2.0

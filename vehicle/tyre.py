@@ -67,6 +67,7 @@ import casadi as ca
 import numpy as np
 
 from mintime.errors import InputError
+from vehicle.context import suggest
 
 __all__ = ["TirData", "read_tir", "MagicFormula", "FZ_MIN", "SMOOTH_EPS", "EPS_EQ"]
 
@@ -120,6 +121,60 @@ NONZERO_RANGES: dict[str, tuple[float, float, str]] = {
     "PKY2": (0.01, 100.0, f"load of the K_ya peak / FNOMIN, a divisor in (4.E25), {_PAC}"),
     "PKY4": (0.1, 10.0, f"curvature of K_ya(Fz) (4.E25), 2 when absent, {_PAC}"),
 }
+
+
+def _expand(names: str) -> frozenset[str]:
+    """``"PDX1-3 QBZ9"`` -> {PDX1, PDX2, PDX3, QBZ9}: numbered families written as ranges."""
+    out = set()
+    for name in names.split():
+        match = re.fullmatch(r"(.*?)(\d+)-(\d+)", name)
+        if match:
+            stem, first, last = match.group(1), int(match.group(2)), int(match.group(3))
+            out.update(f"{stem}{i}" for i in range(first, last + 1))
+        else:
+            out.add(name)
+    return frozenset(out)
+
+
+# The numeric keys a Magic Formula property file may hold: the coefficients of MF 6.1
+# (MF-Tyre / MF-Swift 6.1, the names of Pacejka 2012 §4.3.2; 6.2's few additions), of MF 5.2 /
+# PAC2002 (camber scalings LGAX/LGAY/LGAZ, relaxation PTX*/PTY*, PHY3) and the file's model,
+# dimension, inertia, vertical, structural, contact-patch and validity keys -- the numeric keys
+# mfeval's readTIR (MATLAB) declares, plus INFLATION_PRESSURE (read by this module), IZZ (in
+# fs_10in.tir) and LMUV (lambda_muV of (4.E7)).  A [tyres.overrides] key must be one of these
+# or a numeric key of the file itself: anything else would be added to the coefficients and
+# never read.
+TIR_KEYS = _expand(
+    # [MDI_HEADER], [MODEL], [DIMENSION], [OPERATING_CONDITIONS], [INERTIA]
+    "FILE_VERSION FITTYP LONGVL VXLOW USE_MODE USER_SUB_ID N_TIRE_STATES HMAX_LOCAL "
+    "TIME_SWITCH_INTEG SWITCH_INTEG ROAD_INCREMENT ROAD_DIRECTION "
+    "UNLOADED_RADIUS WIDTH ASPECT_RATIO RIM_RADIUS RIM_WIDTH "
+    "INFLPRES INFLATION_PRESSURE NOMPRES "
+    "MASS IXX IYY IZZ BELT_MASS BELT_IXX BELT_IYY GRAVITY "
+    # [VERTICAL], [STRUCTURAL], [CONTACT_PATCH]
+    "FNOMIN VERTICAL_STIFFNESS VERTICAL_DAMPING MC_CONTOUR_A MC_CONTOUR_B BREFF DREFF FREFF "
+    "Q_RE0 Q_V1 Q_V2 Q_FZ2 Q_FCX Q_FCY Q_FCY2 Q_CAM Q_CAM1-3 Q_FYS1-3 PFZ1 BOTTOM_OFFST "
+    "BOTTOM_STIFF Q_A1 Q_A2 "
+    "LONGITUDINAL_STIFFNESS LATERAL_STIFFNESS YAW_STIFFNESS FREQ_LONG FREQ_LAT FREQ_YAW "
+    "FREQ_WINDUP DAMP_LONG DAMP_LAT DAMP_YAW DAMP_WINDUP DAMP_RESIDUAL DAMP_VLOW Q_BVX Q_BVT "
+    "PCFX1-3 PCFY1-3 PCMZ1 "
+    "Q_RA1 Q_RA2 Q_RB1 Q_RB2 ELLIPS_SHIFT ELLIPS_LENGTH ELLIPS_HEIGHT ELLIPS_ORDER "
+    "ELLIPS_MAX_STEP ELLIPS_NWIDTH ELLIPS_NLENGTH ENV_C1 ENV_C2 "
+    # validity ranges
+    "PRESMIN PRESMAX FZMIN FZMAX KPUMIN KPUMAX ALPMIN ALPMAX CAMMIN CAMMAX "
+    # [SCALING_COEFFICIENTS]
+    "LFZO LCX LMUX LEX LKX LHX LVX LCY LMUY LEY LKY LKYC LKZC LHY LVY LTR LRES LXAL LYKA LVYKA "
+    "LS LMX LVMX LMY LMP LMUV LGAX LGAY LGAZ LSGKP LSGAL LGYR "
+    # [LONGITUDINAL_COEFFICIENTS], [OVERTURNING_COEFFICIENTS]
+    "PCX1 PDX1-3 PEX1-4 PKX1-3 PHX1-2 PVX1-2 PPX1-4 RBX1-3 RCX1 REX1-2 RHX1 PTX1-3 "
+    "QSX1-14 PPMX1 "
+    # [LATERAL_COEFFICIENTS], [ROLLING_COEFFICIENTS]
+    "PCY1 PDY1-3 PEY1-5 PKY1-7 PHY1-3 PVY1-4 PPY1-5 RBY1-4 RCY1 REY1-2 RHY1-2 RVY1-6 PTY1-2 "
+    "QSY1-8 "
+    # [ALIGNING_COEFFICIENTS]
+    "QBZ1-6 QBZ9-10 QCZ1 QDZ1-4 QDZ6-11 QEZ1-5 QHZ1-4 PPZ1-2 SSZ1-4 "
+    # [TURNSLIP_COEFFICIENTS]
+    "PDXP1-3 PKYP1 PDYP1-4 PHYP1-4 PECP1-2 QDTP1 QCRP1-2 QBRP1 QDRP1")
 COEFFICIENT_MAX = 1e4   # |P*, Q*, R*, S*| of any fit (Pacejka's tables: |c| < 100)
 SCALING_MAX = 100.0     # scaling factors L*: multiplicative, 1 = as fitted
 _COEFFICIENT = re.compile(r"^[PQRS][A-Z]{1,3}[0-9]+$")
@@ -198,7 +253,8 @@ def read_tir(path: Union[str, Path], overrides: dict[str, Any] | None = None) ->
         Missing file, missing required section ([MODEL], [DIMENSION], [VERTICAL],
         [LONGITUDINAL_COEFFICIENTS], [LATERAL_COEFFICIENTS]; a missing [SCALING_COEFFICIENTS]
         means all scaling factors are 1), unsupported FITTYP, non-SI units, a non-numeric value
-        in a coefficient section, or a missing required coefficient.
+        in a coefficient section, a missing required coefficient, or an override key that is
+        no .tir coefficient (:data:`TIR_KEYS`).
     """
     from vehicle.files import read_text
     path = Path(path)
@@ -293,15 +349,37 @@ def _is_table_row(line: str) -> bool:
 
 
 def _apply_overrides(tir: TirData, overrides: dict[str, Any]) -> None:
-    """Replace coefficients in the section that holds them (else in section OVERRIDES)."""
+    """Replace coefficients in the section that holds them (else in section OVERRIDES).
+
+    Raises
+    ------
+    InputError
+        For a key that is neither a numeric key of the .tir format (:data:`TIR_KEYS`) nor a
+        numeric key of this file (a misspelt ``PYD1`` would be added and never read), with the
+        close matches.
+    """
+    known = TIR_KEYS | {k for values in tir.sections.values() for k, v in values.items()
+                        if isinstance(v, float)}
     for key, value in overrides.items():
         key = key.upper()
         value = value if isinstance(value, str) else float(value)
+        if key not in known:
+            raise InputError(f"tyre file '{tir.path}' ([tyres.overrides] of the vehicle file): "
+                             f"{key} = {value!r} is not a coefficient of a Magic Formula .tir "
+                             f"file (MF 5.2 / 6.1: PDY1, LMUY, QDZ1, ...) nor a key of this "
+                             f"file; correct the name or remove it{_close(key, known)}")
         home = next((s for s in tir.sections.values() if key in s), None)
         tir.lines.pop(key, None)   # messages then name [tyres.overrides], not the file's line
         if home is None:
             home = tir.sections.setdefault("OVERRIDES", {})
         home[key] = value
+
+
+def _close(key: str, known: frozenset[str] | set[str]) -> str:
+    """``"; did you mean 'PDY1'?"``: the keys with the same characters first (two swapped, as
+    PYD1 for PDY1, which plain similarity ranks below PVY1), else the close matches."""
+    swapped = [k for k in known if sorted(k) == sorted(key)]
+    return suggest(key, swapped) or suggest(key, known)
 
 
 def _check(tir: TirData) -> None:
