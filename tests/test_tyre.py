@@ -471,7 +471,8 @@ def test_missing_scaling_section_means_unit_scaling(tmp_path):
     ("VERTICAL_STIFFNESS", "0", r"line 67: VERTICAL_STIFFNESS = 0\.0 is outside 10000"),
     ("VERTICAL_STIFFNESS", "-1e5", r"line \d+: VERTICAL_STIFFNESS = -100000\.0 is outside"),
     ("PDY1", "0", r"line 134: PDY1 = 0\.0 is outside 0\.1 \.\. 5 \(peak friction mu_y"),
-    ("PDY1", "-1.6", r"line \d+: PDY1 = -1\.6 is outside 0\.1 \.\. 5"),
+    ("PDY1", "-1.6", r"line \d+: PDY1 = -1\.6 has the wrong sign: the ISO sign convention .* "
+                     r"requires PDY1 > 0, 0\.1 \.\. 5 \(the peak friction"),
     ("PKY2", "0", r"line 143: PKY2 = 0\.0: its magnitude must be 0\.01 \.\. 100 \(.*a divisor"),
     ("PKY1", "0", r"line 142: PKY1 = 0\.0: its magnitude must be"),
     ("KPUMAX", "-0.5", r"line \d+: KPUMAX = -0\.5 is outside 0\.001 \.\. 2"),
@@ -677,3 +678,98 @@ def test_overrides_of_scaling_factors_and_of_the_files_own_keys_are_accepted(tmp
     assert (tir.get("LKY"), tir.get("LMUV"), tir.get("LGAX")) == (1.1, 0.9, 1.0)
     own = _broken(tmp_path, r"^(FNOMIN\s*=.*)$", r"\1\nTEAM_LOAD_FACTOR = 1.0")
     assert read_tir(own, overrides={"TEAM_LOAD_FACTOR": 2.0}).get("TEAM_LOAD_FACTOR") == 2.0
+
+
+def test_positive_cornering_stiffness_is_refused(tmp_path, capsys, monkeypatch):
+    """PKY1 = 39.0 instead of the file's -39.0 (its header states the ISO convention, PKY1 <
+    0): the car would be pushed the way its tyres slide.  Exit 2 naming the file, the line, the
+    key, the value and the sign, with K_ya at FNOMIN computed independently from (4.E25):
+    39 * 700 N * sin(2 atan(1 / 2)) = 39 * 700 * 0.8 = +21840 N/rad (exact: sin(2 atan x) =
+    2x / (1 + x^2)).  The same value as an override names [tyres.overrides]."""
+    tir = _broken(tmp_path, r"^PKY1(\s*=\s*)-39\.0", r"PKY1\g<1>39.0")
+    err = _refused(tmp_path, capsys, monkeypatch, _car(tmp_path, tir))
+    assert re.search(r"tyre file '.*broken\.tir' line 142: PKY1 = 39\.0 has the wrong sign: the "
+                     r"ISO sign convention of MF 5\.2 / 6\.1 \.tir files \(TYDEX W axes.*\) "
+                     r"requires PKY1 < 0, a negative cornering stiffness .*; it gives K_ya = "
+                     r"\+2\.184e\+04 N/rad at FNOMIN\..*give PKY1 = -39\.0", err), err
+    err = _refused(tmp_path, capsys, monkeypatch, _car(tmp_path, overrides="PKY1 = 39.0"))
+    assert "([tyres.overrides] of the vehicle file): PKY1 = 39.0 has the wrong sign" in err
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("PKX1", "-40.0", r"line 113: PKX1 = -40\.0 has the wrong sign: .* requires PKX1 > 0, "
+                      r"0\.1 \.\. 500 \(the slip stiffness"),
+    ("PCY1", "-1.35", r"line 133: PCY1 = -1\.35 has the wrong sign: .* requires PCY1 > 0"),
+    ("PCX1", "-1.60", r"line 105: PCX1 = -1\.6 has the wrong sign: .* requires PCX1 > 0"),
+    ("PDX1", "-1.60", r"line 106: PDX1 = -1\.6 has the wrong sign: .* requires PDX1 > 0"),
+    ("PKY2", "-2.0", r"line 142: PKY1 = -39\.0 with PKY2 = -2\.0 gives K_ya = \+2\.184e\+04 "
+                     r"N/rad at FNOMIN; the ISO sign convention .* requires K_ya < 0"),
+])
+def test_coefficients_of_the_wrong_sign_are_refused(tmp_path, key, value, match):
+    """Coefficients whose sign the convention fixes: the shape factors, the peak friction and
+    the slip stiffness are positive in it, the cornering stiffness K_ya at FNOMIN negative
+    (a negative PKY2 flips it as a positive PKY1 does)."""
+    path = _broken(tmp_path, rf"^{key}(\s*=\s*)\S+", rf"{key}\g<1>{value}")
+    with pytest.raises(InputError, match=r"tyre file '.*broken\.tir' " + match):
+        read_tir(path)
+
+
+def test_the_sign_rule_is_on_the_cornering_stiffness(tyres):
+    """PKY1 = +39 with PKY2 = -2 is the same tyre as -39 with 2 (MF 6.1, PKY4 = 2:
+    sin(2 atan(-x)) = -sin(2 atan x)), so it is accepted -- with soft-range warnings for both --
+    and gives the same forces (1e-9 relative: one rounding of the sine)."""
+    mf = MagicFormula(read_tir(SHIPPED, overrides={"PKY1": 39.0, "PKY2": -2.0}))
+    assert len(mf.tir.warnings) == 2
+    args = (0.02, np.radians(np.array([-6.0, -1.0, 2.0, 8.0])), 0.01, 800.0)
+    assert np.allclose(mf.forces(*args), tyres[SHIPPED].forces(*args), rtol=1e-9, atol=1e-9)
+
+
+def test_shipped_tyres_have_no_plausibility_warning():
+    """Both files sit inside every soft range (PLAUSIBLE_RANGES), checked apart from
+    read_tir against the table; the default car's spec has no warning (the tyre's included)."""
+    from vehicle.model import load
+    from vehicle.tyre import PLAUSIBLE_RANGES
+    for path in FILES:
+        tir = read_tir(path)
+        assert tir.warnings == [], path.name
+        for key, (lo, hi, _, scale) in PLAUSIBLE_RANGES.items():
+            value = tir.get(key, None)
+            if value is not None:
+                assert lo <= value * (tir.get(scale, 1.0) if scale else 1.0) <= hi, key
+    assert load().warnings == []
+
+
+def test_implausible_coefficient_warns_and_is_recorded(tmp_path, capsys, monkeypatch):
+    """PDY1 = 2.6 (a test-rig friction, inside the hard 0.1 .. 5): the car solves, the warning
+    names the override, the value and the usual range 1 .. 2.2, is printed and is in
+    summary.json's vehicle_warnings; with LMUY = 0.6 (a friction of 1.56 on the road) there is
+    none.  One acceleration solve on 10 intervals without compiling (MINTIME_JIT=0, ~1 s)."""
+    import json
+
+    from mintime.cli import main
+    from vehicle.model import load
+    monkeypatch.setenv("MINTIME_JIT", "0")
+    car = _car(tmp_path, overrides="PDY1 = 2.6")
+    out = tmp_path / "res"
+    assert main(["solve", "acceleration", "--vehicle", str(car), "--intervals", "10", "--out",
+                 str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    warning = (f"tyre file '{SHIPPED}' ([tyres.overrides] of the vehicle file): PDY1 = 2.6 is "
+               "outside the usual range 1 .. 2.2 ([figs] peak friction of an FS slick on asphalt")
+    assert f"mintime: warning: {warning}" in err
+    recorded = json.loads((out / "summary.json").read_text())["vehicle_warnings"]
+    assert len(recorded) == 1 and recorded[0].startswith(warning)
+    assert load(_car(tmp_path, overrides="PDY1 = 2.6\nLMUY = 0.6")).warnings == []
+
+
+def test_tyre_warnings_follow_a_changed_tyre_file(tmp_path):
+    """with_values(tyre_file=...) (a sweep over tyre files) replaces the old file's warnings by
+    the new file's: none for the shipped file, one for a copy with PDY1 = 2.4, none again."""
+    from vehicle.model import load
+    spec = load()
+    implausible = _broken(tmp_path, r"^PDY1(\s*=\s*)\S+", r"PDY1\g<1>2.4")
+    other = spec.with_values(tyre_file=str(implausible))
+    assert len(other.warnings) == 1
+    assert re.match(r"tyre file '.*broken\.tir' line 134: PDY1 = 2\.4 is outside the usual range "
+                    r"1 \.\. 2\.2", other.warnings[0])
+    assert other.with_values(tyre_file=str(SHIPPED)).warnings == []

@@ -89,6 +89,7 @@ def load(path: str | Path | None = None,
     spec.checks = (tyre_check, *declared_checks(effects))   # the tyre first: it gives the radius
     for check in spec.checks:
         check(spec.values, f"vehicle file '{spec.path}'")
+    spec.warnings = spec.warnings + tyres.tyre_warnings(spec.values, overrides)
     return spec
 
 

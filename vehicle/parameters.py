@@ -131,6 +131,10 @@ class VehicleSpec:
         check_consistency(values, "override")
         for check in self.checks:
             check(values, "override")
+        if "tyre_file" in changes:   # the .tir file's own soft-range warnings follow the file
+            from vehicle.tyres import tyre_warnings
+            warnings = [w for w in warnings if not w.startswith("tyre file ")]
+            warnings += tyre_warnings(values, self.tyre_overrides)
         defaulted = tuple(d for d in self.defaulted
                           if not any(self.params[k].key == d for k in changes))
         return VehicleSpec(values, self.path, self.sha256, self.params, dict(self.tyre_overrides),

@@ -122,6 +122,81 @@ NONZERO_RANGES: dict[str, tuple[float, float, str]] = {
     "PKY4": (0.1, 10.0, f"curvature of K_ya(Fz) (4.E25), 2 when absent, {_PAC}"),
 }
 
+# Signs fixed by the sign convention of the file.  MF 5.2 / PAC2002 and MF 6.1 property files
+# (every FITTYP read here) are fitted in ISO axes (TYDEX W: x forward, y left, z up; slip angle
+# alpha = atan(v_y / v_x) of the wheel as in ISO 8855, which is how vehicle/tyres.py computes it):
+# fs_10in.tir says so in its header ("Sign convention: ISO 8855 / TYDEX W axes (PKY1 < 0 ...)"),
+# and no [MODEL] key of the format selects another.  TYRESIDE does not change these signs (the
+# mirror image flips alpha and F_y together).  With D = mu F_z > 0 and C > 0, F_y = D sin(C atan(B
+# alpha)) has the sign of B = K_ya / (C D) at small slip, so the cornering stiffness K_ya =
+# PKY1 F'z0 sin(PKY4 atan(F_z / (PKY2 F'z0))) (4.E25) must be negative: positive alpha, the wheel
+# sliding to +y, gives a force to -y.  A positive one pushes the wheel the way it slides (a fit
+# in SAE or adapted-ISO axes, or a lost minus sign).  The other sign-fixed coefficients are
+# magnitudes, positive in every convention (the sign of F_y is in K_ya alone):
+CONVENTION = ("the ISO sign convention of MF 5.2 / 6.1 .tir files (TYDEX W axes, slip angle "
+              "alpha = atan(v_y / v_x) as ISO 8855)")
+POSITIVE = {
+    "PCX1": "the shape factor C_x (4.E11)", "PCY1": "the shape factor C_y (4.E21)",
+    "PDX1": "the peak friction mu_x at FNOMIN, D_x = mu_x F_z (4.E13)",
+    "PDY1": "the peak friction mu_y at FNOMIN, D_y = mu_y F_z (4.E23); the sign of F_y comes "
+            "from K_ya (PKY1 < 0)",
+    "PKX1": "the slip stiffness K_xk / F_z at FNOMIN (4.E15): driving slip gives a driving "
+            "force",
+}
+# Plausibility (soft) ranges: outside them the file loads and VehicleSpec.warnings gets a line
+# (printed by the run, summary.json vehicle_warnings), as for the vehicle file's soft ranges
+# (vehicle/ranges.py).  key -> (lo, hi, source; the scaling factor the value is multiplied by
+# before the comparison, or None).  Sources: [figs] shared/reference/fs-vehicle-figures.md (a
+# 10-inch FS slick on asphalt: peak friction 1.5-1.7 near its nominal load of 650-700 N, lower
+# at higher load); [Pacejka] Tyre and Vehicle Dynamics, 3rd ed. 2012, ch. 4 (what each
+# coefficient means; C_x ~1.65, C_y ~1.3 for the shape factors; E <= 1 (4.E14, 4.E24));
+# [mfeval] the MF 6.1 car tyre of mfeval's readTIR defaults (FNOMIN 4000 N, 200 kN/m, PCX1
+# 1.65, PCY1 1.3, PDX1 1.3, PDY1 1.1, PKX1 20, PKY1 -20, PKY2 1, PKY4 2, QDZ1 0.12): the other
+# end from an FS slick; [shipped] the project's own fs_10in.tir (its header gives the targets:
+# 22 kN/rad at 700 N, a 25 mm trail); [phys] what the coefficient is.
+PLAUSIBLE_RANGES: dict[str, tuple[float, float, str, str | None]] = {
+    "FNOMIN": (300.0, 2000.0, "[figs] FS tyres are fitted near their static load, 650-700 N; "
+               "[mfeval] a car tyre 4 kN", None),
+    "UNLOADED_RADIUS": (0.18, 0.30, "[phys] 10-13 in FS tyres, 16-20.5 in diameter: "
+                        "0.20-0.26 m", None),
+    "WIDTH": (0.12, 0.28, "[phys] FS tyres 6-10 in wide: 0.15-0.25 m", None),
+    "VERTICAL_STIFFNESS": (4e4, 4e5, "[shipped] a 10-in FS slick ~1e5 N/m; [mfeval] a car "
+                           "tyre 2e5 N/m", None),
+    "NOMPRES": (4e4, 1.6e5, "[phys] FS slicks run 8-16 psi, 55-110 kPa", None),
+    "INFLATION_PRESSURE": (4e4, 1.6e5, "[phys] FS slicks run 8-16 psi, 55-110 kPa", None),
+    "PCX1": (1.0, 2.0, "[Pacejka] 1 < C < 2: a peak, and a sliding force D sin(C pi/2) of the "
+             "slip's sign; typical C_x 1.65", None),
+    "PCY1": (1.0, 2.0, "[Pacejka] 1 < C < 2: a peak, and a sliding force D sin(C pi/2) of the "
+             "slip's sign; typical C_y 1.3", None),
+    "PDX1": (1.0, 2.2, "[figs] peak friction of an FS slick on asphalt 1.5-1.7; above ~2 a fit "
+             "to a test-rig belt, to be scaled to the road with LMUX; [mfeval] a car tyre 1.3",
+             "LMUX"),
+    "PDY1": (1.0, 2.2, "[figs] peak friction of an FS slick on asphalt 1.5-1.7; above ~2 a fit "
+             "to a test-rig belt, to be scaled to the road with LMUY; [mfeval] a car tyre 1.1",
+             "LMUY"),
+    "PDX2": (-0.6, 0.05, "[figs] friction falls with load: PDX2 < 0 (the shipped -0.15: 1.60 "
+             "at FNOMIN, 1.45 at twice)", None),
+    "PDY2": (-0.6, 0.05, "[figs] friction falls with load: PDY2 < 0 (the shipped -0.15: 1.60 "
+             "at FNOMIN, 1.45 at twice)", None),
+    "PEX1": (-10.0, 1.0, "[Pacejka] the curvature E_x must stay <= 1 (4.E14)", None),
+    "PEY1": (-10.0, 1.0, "[Pacejka] the curvature E_y must stay <= 1 (4.E24)", None),
+    "PKX1": (10.0, 100.0, "slip stiffness per unit load: [mfeval] 20 for a car tyre; "
+             "[shipped] 40 for the FS slick", None),
+    "PKY1": (-100.0, -10.0, "cornering stiffness per unit nominal load: [mfeval] -20 for a car "
+             "tyre; [shipped] -39 for the FS slick (22 kN/rad at 700 N)", None),
+    "PKY2": (0.5, 5.0, "[Pacejka] the load of the K_ya peak in units of FNOMIN (4.E25): "
+             "[mfeval] 1, [shipped] 2", None),
+    "PKY4": (1.0, 2.5, "[Pacejka] the curvature of K_ya(F_z), 2 in MF 5.2 (4.E25); above 2 the "
+             "stiffness falls back to 0 at a finite load", None),
+    "QDZ1": (0.02, 0.3, "[phys] pneumatic trail D_t = QDZ1 R0 at FNOMIN (4.E42): 4-60 mm on a "
+             "10-in tyre, a/3 of the brush model (Pacejka 2012 ch. 3) for half contact "
+             "lengths a of 12-180 mm; [mfeval] 0.12, [shipped] 0.123 (25 mm)", None),
+    "LMUX": (0.3, 1.5, "the road friction scaling's range of the friction candidates "
+             "(vehicle/tyres.py)", None),
+    "LMUY": (0.3, 1.5, "the road friction scaling's range of the friction candidates "
+             "(vehicle/tyres.py)", None),
+}
+
 
 def _expand(names: str) -> frozenset[str]:
     """``"PDX1-3 QBZ9"`` -> {PDX1, PDX2, PDX3, QBZ9}: numbered families written as ranges."""
@@ -199,6 +274,7 @@ class TirData:
     path: Path
     sections: dict[str, dict[str, Union[float, str]]] = field(default_factory=dict)
     lines: dict[str, int] = field(default_factory=dict)   # upper-case key -> line of the file
+    warnings: list[str] = field(default_factory=list)     # soft-range warnings (PLAUSIBLE_RANGES)
 
     def where(self, key: str) -> str:
         """``"tyre file 'x.tir' line 12: KEY"`` (or ``[tyres.overrides]`` for an override)."""
@@ -253,8 +329,10 @@ def read_tir(path: Union[str, Path], overrides: dict[str, Any] | None = None) ->
         Missing file, missing required section ([MODEL], [DIMENSION], [VERTICAL],
         [LONGITUDINAL_COEFFICIENTS], [LATERAL_COEFFICIENTS]; a missing [SCALING_COEFFICIENTS]
         means all scaling factors are 1), unsupported FITTYP, non-SI units, a non-numeric value
-        in a coefficient section, a missing required coefficient, or an override key that is
-        no .tir coefficient (:data:`TIR_KEYS`).
+        in a coefficient section, a missing required coefficient, an override key that is no
+        .tir coefficient (:data:`TIR_KEYS`), or a coefficient of the wrong sign for the ISO
+        convention (:data:`POSITIVE`, a positive cornering stiffness).  Coefficients outside
+        their plausible ranges (:data:`PLAUSIBLE_RANGES`) are kept in ``TirData.warnings``.
     """
     from vehicle.files import read_text
     path = Path(path)
@@ -263,6 +341,7 @@ def read_tir(path: Union[str, Path], overrides: dict[str, Any] | None = None) ->
     tir = TirData(path=path, sections=_parse(text, path, lines), lines=lines)
     _apply_overrides(tir, overrides or {})
     _check(tir)
+    tir.warnings = plausibility_warnings(tir)
     return tir
 
 
@@ -404,6 +483,7 @@ def _check(tir: TirData) -> None:
                          "6, 21 or 52 (MF5.2 / PAC2002) or 61, 62 (MF6.1)")
     _check_units(tir)
     _check_coefficients(tir)
+    _check_cornering_sign(tir)
 
 
 def _check_coefficients(tir: TirData) -> None:
@@ -426,6 +506,11 @@ def _check_coefficient(tir: TirData, key: str, value: float) -> None:
     where = f"{tir.where(key)} = {value!r}"
     if not math.isfinite(value):
         raise InputError(f"{where} is not a finite number; give the fitted value")
+    if key in POSITIVE and value < 0.0:
+        lo, hi, _ = COEFFICIENT_RANGES[key]
+        raise InputError(f"{where} has the wrong sign: {CONVENTION} requires {key} > 0, "
+                         f"{lo:g} .. {hi:g} ({POSITIVE[key]}, Pacejka 2012 ch. 4); check the "
+                         f"file's sign convention or give {-value!r}")
     if key in COEFFICIENT_RANGES:
         lo, hi, why = COEFFICIENT_RANGES[key]
         if not lo <= value <= hi:
@@ -445,6 +530,55 @@ def _check_coefficient(tir: TirData, key: str, value: float) -> None:
         if key == hi_key and not tir.number(lo_key, -math.inf) < value:
             raise InputError(f"{where} is not above {lo_key} = {tir.get(lo_key)!r}; the fitted "
                              f"range must not be empty")
+
+
+def _nominal_cornering_stiffness(tir: TirData) -> float:
+    """The fit's K_ya [N/rad] of (4.E25) at F_z = FNOMIN, no camber, the nominal pressure
+    (MF 5.2: PKY4 = 2), before LKY (a scaling >= 0, which cannot change its sign):
+    ``PKY1 F'z0 sin(PKY4 atan(FNOMIN / (PKY2 F'z0)))``, F'z0 = FNOMIN LFZO."""
+    fz0 = tir.number("FNOMIN") * tir.number("LFZO", 1.0)
+    pky4 = 2.0 if VERSIONS[int(tir.number("FITTYP"))] == "MF5.2" else tir.number("PKY4", 2.0)
+    ratio = tir.number("FNOMIN") / (tir.number("PKY2") * fz0)
+    return tir.number("PKY1") * fz0 * math.sin(pky4 * math.atan(ratio))
+
+
+def _check_cornering_sign(tir: TirData) -> None:
+    """InputError unless the cornering stiffness at FNOMIN is negative, as :data:`CONVENTION`
+    requires (see the notes at :data:`POSITIVE`); the message names PKY1 (its line, its value)
+    and the sign it needs."""
+    k_ya = _nominal_cornering_stiffness(tir)
+    if k_ya < 0.0:
+        return
+    pky1, pky2 = tir.number("PKY1"), tir.number("PKY2")
+    law = ("K_ya = PKY1 FNOMIN sin(PKY4 atan(F_z / (PKY2 FNOMIN))), Pacejka 2012 (4.E25): a "
+           "positive slip angle gives a negative side force")
+    if pky1 > 0.0 and pky2 > 0.0:
+        raise InputError(f"{tir.where('PKY1')} = {pky1!r} has the wrong sign: {CONVENTION} "
+                         f"requires PKY1 < 0, a negative cornering stiffness ({law}); it gives "
+                         f"K_ya = {k_ya:+.4g} N/rad at FNOMIN.  A fit in SAE or adapted-ISO "
+                         f"axes has it reversed: give PKY1 = {-pky1!r} (and check the other "
+                         f"lateral coefficients) or use an ISO fit")
+    raise InputError(f"{tir.where('PKY1')} = {pky1!r} with PKY2 = {pky2!r} gives K_ya = "
+                     f"{k_ya:+.4g} N/rad at FNOMIN; {CONVENTION} requires K_ya < 0 ({law}): "
+                     f"PKY1 < 0 with PKY2 > 0 and PKY4 <= 2; check their signs")
+
+
+def plausibility_warnings(tir: TirData) -> list[str]:
+    """One warning per coefficient outside its soft range (:data:`PLAUSIBLE_RANGES`), as the
+    vehicle file's (``vehicle/ranges.py``); PDX1 / PDY1 are compared as the friction the file
+    gives, times LMUX / LMUY."""
+    out = []
+    for key, (lo, hi, why, scale) in PLAUSIBLE_RANGES.items():
+        value = tir.get(key, None)
+        if not isinstance(value, float):
+            continue
+        factor = tir.number(scale, 1.0) if scale else 1.0
+        if lo <= value * factor <= hi:
+            continue
+        times = f" (times {scale} = {factor!r}: {value * factor:.4g})" if factor != 1.0 else ""
+        out.append(f"{tir.where(key)} = {value!r}{times} is outside the usual range {lo:g} .. "
+                   f"{hi:g} ({why}); check it")
+    return out
 
 
 def _check_units(tir: TirData) -> None:

@@ -100,9 +100,7 @@ V_MIN = 1.0   # m/s, floor of the slip denominators
 def check(values: dict, where: str, overrides: dict | None = None) -> None:
     """Read the .tir file and fill the defaults that come from it."""
     path, extra = Path(values["tyre_file"]), tuple(sorted((overrides or {}).items()))
-    stamp = _file_stamp(path)
-    figures = _tyre_figures.__wrapped__ if stamp is None else _tyre_figures   # unreadable: no cache
-    stiffness, unloaded, nominal, tir_path = figures(path, stamp, extra)
+    stiffness, unloaded, nominal, tir_path, _ = _figures(path, extra)
     if values.get("tyre_vertical_stiffness") is None:
         if stiffness is None:
             raise InputError(f"{where}: tyre file '{tir_path}' has no VERTICAL_STIFFNESS; add it "
@@ -111,6 +109,20 @@ def check(values: dict, where: str, overrides: dict | None = None) -> None:
     if values.get("tyre_radius") is None:
         values["tyre_radius"] = unloaded - nominal / values["tyre_vertical_stiffness"]
     _check_derived(values, where, tir_path)
+
+
+def tyre_warnings(values: dict, overrides: dict | None = None) -> list[str]:
+    """The .tir file's plausibility warnings (``vehicle.tyre.PLAUSIBLE_RANGES``, overrides
+    applied), for ``VehicleSpec.warnings``; the file was read by :func:`check` (cached)."""
+    extra = tuple(sorted((overrides or {}).items()))
+    return list(_figures(Path(values["tyre_file"]), extra)[4])
+
+
+def _figures(path: Path, extra: tuple) -> tuple:
+    """:func:`_tyre_figures` of the file as it is now (an unreadable file is not cached)."""
+    stamp = _file_stamp(path)
+    figures = _tyre_figures.__wrapped__ if stamp is None else _tyre_figures   # unreadable: no cache
+    return figures(path, stamp, extra)
 
 
 def _file_stamp(path: Path) -> str | None:
@@ -128,13 +140,14 @@ def _file_stamp(path: Path) -> str | None:
 @lru_cache(maxsize=32)
 def _tyre_figures(path: Path, stamp: str | None, overrides: tuple) -> tuple:
     """The .tir figures a vehicle file's defaults come from: vertical stiffness (None if the file
-    has none), unloaded radius, nominal load, the file's path.  Cached per file content (its
-    ``stamp``): a sweep validates every case's car, and each would read and check the file
-    again (0.2 s per 20 cases)."""
+    has none), unloaded radius, nominal load, the file's path, and its plausibility warnings.
+    Cached per file content (its ``stamp``): a sweep validates every case's car, and each would
+    read and check the file again (0.2 s per 20 cases)."""
     tir = read_tir(path, dict(overrides))
     mf = MagicFormula(tir)
     stiffness = None if mf.vertical_stiffness is None else float(mf.vertical_stiffness)
-    return stiffness, float(mf.unloaded_radius), float(mf.nominal_load), tir.path
+    return (stiffness, float(mf.unloaded_radius), float(mf.nominal_load), tir.path,
+            tuple(tir.warnings))
 
 
 def _check_derived(values: dict, where: str, tir_path: Path) -> None:
