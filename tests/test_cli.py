@@ -130,6 +130,32 @@ def test_vehicle_file_missing_key_exits_2_naming_the_key(capsys, monkeypatch, tm
     assert "chassis.mass" in err and str(car) in err and "Traceback" not in err
 
 
+def test_vehicle_file_defaulted_keys_are_filled_in_with_a_note(capsys, monkeypatch, tmp_path):
+    """The README's --vehicle promise: a key with a documented neutral default left out
+    (steering.ackermann, aero.air_density) is filled in, the run goes on, a note names it on
+    stderr and summary.json lists it in vehicle_defaulted (with the two the shipped file leaves
+    out); the required chassis.mass left out stops (the test above).  One acceleration solve on
+    10 intervals without compiling (MINTIME_JIT=0, ~1 s)."""
+    monkeypatch.setenv("MINTIME_JIT", "0")
+    tir = (DEFAULT_VEHICLE.parent / "fs_10in.tir").resolve()
+    lines = [f'tyre_file = "{tir}"' if line.startswith("tyre_file") else line
+             for line in DEFAULT_VEHICLE.read_text().splitlines()
+             if line.split("=")[0].strip() not in ("ackermann", "air_density")]
+    assert len(lines) == len(DEFAULT_VEHICLE.read_text().splitlines()) - 2
+    car = tmp_path / "car.toml"
+    car.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "o"
+    assert main(["solve", "acceleration", "--vehicle", str(car), "--intervals", "10", "--out",
+                 str(out), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    note = [line for line in err.splitlines() if line.startswith("mintime: note: defaulted")]
+    assert len(note) == 1 and "steering.ackermann" in note[0] and "aero.air_density" in note[0]
+    assert "mintime: error" not in err
+    defaulted = json.loads((out / "summary.json").read_text())["vehicle_defaulted"]
+    assert set(defaulted) == {"steering.ackermann", "aero.air_density", "chassis.speed_max",
+                              "powertrain.locking_coefficient"}
+
+
 def test_out_dir_with_foreign_files_is_refused_before_solving(capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(mintime.run, "run", _no_run)
     (tmp_path / "thesis.tex").write_text("precious")
