@@ -214,7 +214,7 @@ def _add_correlate(sub) -> None:
 
 def _add_synth(sub) -> None:
     from mintime.manoeuvres import PARAMS
-    from mintime.synth import EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX
+    from mintime.synth import EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS
 
     opts = "; ".join(f"{m}: " + ", ".join(f"{k} {o.default:g} {o.unit}" for k, o in t.items())
                      for m, t in PARAMS.items())
@@ -223,10 +223,10 @@ def _add_synth(sub) -> None:
         description="Write a log of the car (with --set values changed: the hidden effect) "
                     "driving a manoeuvre: skidpad and acceleration are the minimum-time runs "
                     "replayed through the time-domain model; steady_circle, coastdown, "
-                    "step_steer and braking are driven by a driver model (no optimisation). "
-                    "Sensor noise, offsets, a wrong mass, timestamp jitter and a car richer "
-                    "than the file can be added; the truth goes to truth.json. The log says it "
-                    "is synthetic.")
+                    "step_steer and braking are driven by a driver model (no "
+                    "optimisation). Sensor noise, offsets, a wrong mass, timestamp jitter, "
+                    "clean or quantised pedal channels and a car richer than the file can be "
+                    "added; the truth goes to truth.json. The log says it is synthetic.")
     syn.add_argument("manoeuvre", metavar="MANOEUVRE", help=", ".join(MANOEUVRES))
     syn.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
                      help="vehicle TOML file (default: the shipped default car)")
@@ -238,6 +238,11 @@ def _add_synth(sub) -> None:
                      help="constant sensor offset [SI], e.g. --offset ay=0.3")
     syn.add_argument("--noise", choices=("default", "none"), default="default",
                      help="sensor noise (default: the figures in mintime/synth.py)")
+    syn.add_argument("--pedals", choices=PEDALS, default="noisy",
+                     help="how the throttle and brake pedal force are logged: noisy (default: "
+                          "with the sensor noise), clean (no noise, released exactly 0, full "
+                          "throttle exactly 1) or quantised (no noise, throttle in steps of "
+                          "1/255, brake pedal force in steps of 2 N)")
     syn.add_argument("--mass-error", metavar="PCT", type=float, default=0.0,
                      help=f"the car that drove is PCT %% heavier than the file (hidden; "
                           f"+-{MASS_ERROR_MAX:g} %%)")
@@ -592,7 +597,8 @@ def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     check_out_dir(args.out, (f"{args.manoeuvre}.csv", "truth.json"))
     log, truth = synth.synth(spec, args.manoeuvre, overrides, args.noise == "default",
                              args.seed, offsets, mass_error=args.mass_error, jitter=args.jitter,
-                             model_extra=extras, gyros=args.gyros, **params)
+                             model_extra=extras, gyros=args.gyros, pedals=args.pedals,
+                             **params)
     synth.write(args.out, args.manoeuvre, log, truth)
     ended = f"; {truth['ended']}" if truth.get("ended") else ""
     print(f"mintime synth {args.manoeuvre}: {truth['duration_s']:.2f} s at "

@@ -18,7 +18,9 @@ off by ``mass_error`` % (the car that drives is heavier than its file, a hidden 
 clipped so times keep increasing; the values are those of the true instants); and a car
 *richer* than any vehicle file the fit can hold (:data:`EXTRAS`: the tyres' cornering or slip
 stiffness scaled through the .tir scale factors LKY/LKX, which no candidate effect moves, or
-the aligning moments or tyre relaxation switched on).
+the aligning moments or tyre relaxation switched on).  Not hidden but recorded: pedal
+channels as a logger records them (``pedals``, :func:`pedal_channel`: noisy, clean -- a digital
+pedal, exactly 0 released and 1 at full throttle -- or quantised to 8-bit / ADC steps).
 
 Sensor noise (standard deviations, :data:`NOISE`): speed 0.05 m/s (optical/GPS speed sensor),
 a_x and a_y 0.15 m/s^2 (a MEMS IMU on a vibrating chassis after the logger's anti-alias
@@ -56,6 +58,15 @@ SOURCE = {"speed": "speed", "ax": "a_x", "ay": "a_y", "yaw_rate": "psi_dot",
 # Log channel <- model angle whose time derivative it is (the roll and pitch gyros).
 RATES = {"roll_rate": "phi", "pitch_rate": "theta"}
 OFFSETS = ("ax", "ay", "yaw_rate", "steering_wheel_angle")
+# How the pedal channels are recorded (``pedals``): see :func:`pedal_channel`.
+PEDALS = ("noisy", "clean", "quantised")
+PEDAL_CHANNELS = ("throttle", "brake_pedal_force")
+# Resolution of ``quantised`` pedals as (numerator, denominator) of one step [SI]: the
+# throttle an 8-bit value (1/255: a CAN byte of the pedal position or torque request), the
+# brake pedal force a 12-bit ADC over an 8 kN load cell's range (8190 N / 4095 = 2 N).
+QUANTUM = {"throttle": (1.0, 255.0), "brake_pedal_force": (2.0, 1.0)}
+PEDAL_RANGE = {"throttle": (0.0, 1.0), "brake_pedal_force": (0.0, np.inf)}
+STOP_TOLERANCE = 1e-9   # SI: a pedal this close to a stop is at it (the integrator's round-off)
 MIN_TIME = ("skidpad", "acceleration")
 MANOEUVRES = MIN_TIME + DRIVEN
 MASS_ERROR_MAX = 10.0   # %: largest --mass-error
@@ -164,16 +175,50 @@ def _min_time_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None):
 
 
 def add_sensor_errors(run: dict, rng: np.random.Generator, noise: bool = True,
-                      offsets: dict[str, float] | None = None) -> dict:
+                      offsets: dict[str, float] | None = None, pedals: str = "noisy") -> dict:
     """The channels of ``run`` as a logger would record them: plus constant ``offsets`` (log
-    channel -> SI value) and white noise of :data:`NOISE`."""
+    channel -> SI value) and white noise of :data:`NOISE`; the pedal channels as ``pedals``
+    says (:func:`pedal_channel`).  The pedals' noise is drawn in every mode, so that a seed
+    gives the other channels the same noise whatever the pedals."""
+    check_pedals(pedals)
     out = {"time": run["time"].copy()}
     for k in [*SOURCE, *(r for r in RATES if r in run)]:   # rates last: the others' noise
         # draws are those of logs written before the gyros were added
         v = run[k] + (offsets or {}).get(k, 0.0)
         if noise:
-            v = v + rng.normal(0.0, NOISE[k], v.shape)
-        out[k] = v
+            draw = rng.normal(0.0, NOISE[k], v.shape)
+            if k not in PEDAL_CHANNELS or pedals == "noisy":
+                v = v + draw
+        out[k] = pedal_channel(k, v, pedals) if k in PEDAL_CHANNELS else v
+    return out
+
+
+def check_pedals(pedals: str) -> None:
+    """InputError unless ``pedals`` is one of :data:`PEDALS`."""
+    if pedals not in PEDALS:
+        raise InputError(f"--pedals {pedals!r} is unknown; give one of {', '.join(PEDALS)}")
+
+
+def pedal_channel(channel: str, v: np.ndarray, pedals: str) -> np.ndarray:
+    """A pedal channel (:data:`PEDAL_CHANNELS`) as the logger records it.
+
+    ``noisy``: ``v`` as it is (the noise, if any, added by the caller: an analogue sensor).
+    ``clean``: no noise, and at the pedal's stops exactly the stop's value (a digital or
+    saturated pedal: released is exactly 0, full throttle exactly 1): values within
+    :data:`STOP_TOLERANCE` of a stop or beyond it are the stop (the integrator leaves
+    round-off of ~1e-16 there).  ``quantised``: no noise, rounded to the sensor's step of
+    :data:`QUANTUM` (throttle 1/255: an 8-bit value; brake pedal force 2 N: a 12-bit ADC on an
+    8 kN load cell), within the pedal's range.
+    """
+    lo, hi = PEDAL_RANGE[channel]
+    if pedals == "noisy":
+        return v
+    if pedals == "quantised":
+        num, den = QUANTUM[channel]
+        return np.clip(np.round(v * den / num) * num / den, lo, hi) + 0.0   # no -0
+    out = np.clip(v, lo, hi) + 0.0
+    out[np.abs(out - lo) <= STOP_TOLERANCE] = lo
+    out[np.abs(out - hi) <= STOP_TOLERANCE] = hi
     return out
 
 
@@ -266,7 +311,7 @@ def jittered(t: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarra
 def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed: int,
           offsets: dict[str, float], *, mass_error: float = 0.0, jitter: float = 0.0,
           model_extra: dict | None = None, intervals: int | None = None,
-          gyros: bool = False, **params: float) -> tuple[dict, dict]:
+          gyros: bool = False, pedals: str = "noisy", **params: float) -> tuple[dict, dict]:
     """A synthetic log of ``manoeuvre`` and its truth.
 
     Parameters
@@ -293,6 +338,11 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
         Mesh of the minimum-time runs.
     gyros : bool
         Log the roll and pitch rates as well (:data:`RATES`).
+    pedals : str
+        How the throttle and brake pedal force are recorded (:data:`PEDALS`,
+        :func:`pedal_channel`): ``noisy`` (default: with the noise of :data:`NOISE` if
+        ``noise``), ``clean`` (no noise, the stops exact) or ``quantised`` (no noise, the
+        steps of :data:`QUANTUM`).
     **params : float
         Options of a driven manoeuvre (:data:`mintime.manoeuvres.PARAMS`).
 
@@ -310,23 +360,36 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
             raise InputError(f"--offset {k}={v!r} must be a number [SI]")
     if manoeuvre not in MANOEUVRES:
         raise InputError(f"unknown manoeuvre {manoeuvre!r}; give one of {', '.join(MANOEUVRES)}")
+    check_pedals(pedals)
     car, hidden = hidden_car(spec, overrides, mass_error, model_extra)
     jittered(np.zeros(1), jitter, np.random.default_rng(0))           # checks the range first
     run = model_run(car, manoeuvre, intervals, gyros=gyros, **params)
     if run["_stopped"]:
         raise InputError(f"the {manoeuvre} run of this car could not be replayed in time "
                          f"({run['_stopped']}); change the overrides")
-    log = add_sensor_errors(run, np.random.default_rng(seed), noise, offsets)
+    log = add_sensor_errors(run, np.random.default_rng(seed), noise, offsets, pedals)
     log["time"] = jittered(run["time"], jitter, np.random.default_rng([seed, 1]))
     truth = {"note": NOTE, "manoeuvre": manoeuvre, "description": run["_description"],
              "options": run["_options"],
              "ended": run["_ended"], **hidden, "offsets": offsets,
-             "noise_sigma": NOISE if noise else None, "seed": seed, "gyros": gyros,
+             "noise_sigma": _noise_record(noise, pedals), "pedals": pedals,
+             "pedal_step": ({k: n / d for k, (n, d) in QUANTUM.items()}
+                            if pedals == "quantised" else None),
+             "seed": seed, "gyros": gyros,
              "timestamp_jitter_s": jitter, "jitter_clip_s": JITTER_CLIP / RATE,
              "sample_rate_hz": RATE, "duration_s": float(run["time"][-1]),
              "vehicle_file": str(spec.path) if spec.path is not None else None,
              "vehicle_sha256": spec.sha256}
     return log, truth
+
+
+def _noise_record(noise: bool, pedals: str) -> dict | None:
+    """The noise std per channel that the log got (None: no noise)."""
+    if not noise:
+        return None
+    if pedals == "noisy":
+        return NOISE
+    return {k: 0.0 if k in PEDAL_CHANNELS else v for k, v in NOISE.items()}
 
 
 def write(out_dir, manoeuvre: str, log: dict, truth: dict) -> None:

@@ -234,6 +234,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
     assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
     assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0}
+    assert truth["pedals"] == "noisy" and truth["pedal_step"] is None
     assert truth["description"] == "a coast-down from 25 m/s to 5 m/s"
 
 
@@ -254,6 +255,8 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     (dict(manoeuvre="coastdown", offsets={"ay": "x"}), "--offset ay='x' must be a number"),
     (dict(manoeuvre="braking", speed=6.0, cruise=0.2, end_speed=20.0),
      "the braking run of this car ended after 0.20 s"),
+    (dict(manoeuvre="coastdown", pedals="analog"), "--pedals 'analog' is unknown; give one "
+     "of noisy, clean, quantised"),
 ])
 def test_errors(spec, call, match):
     """Every input error names what is wrong (the last: the run ends before 1 s)."""
@@ -269,3 +272,31 @@ def test_drive_refuses_a_min_time_event(spec):
         manoeuvres.drive(spec, "skidpad", {})
     with pytest.raises(InputError, match="unknown driven manoeuvre 'skidpad'"):
         manoeuvres.describe("skidpad", {})
+
+
+# --- pedal channels as a logger records them -----------------------------------------------------
+
+def test_pedal_modes_change_only_the_pedals(spec):
+    """``pedals``: a stop from 12 m/s (speed-loop throttle, then the brake ramp) logged noisy,
+    clean and quantised with one seed.  Every other channel is the same array in all three (the
+    pedals' noise is drawn and dropped: a seed's noise on the others does not depend on the
+    mode).  Noisy minus clean is the sensor noise of :data:`mintime.synth.NOISE`: its std within
+    15 % (about 200 samples: the standard error of a std is 5 %).  Quantised is clean rounded to
+    the sensor's step: integer multiples of 1/255 and 2 N, at most half a step from clean."""
+    kw = dict(speed=12.0, cruise=0.5, pedal_force=301.0, end_speed=6.0)
+    logs = {mode: synth.synth(spec, "braking", {}, True, 3, {}, pedals=mode, **kw)
+            for mode in synth.PEDALS}
+    for k in logs["noisy"][0]:
+        if k not in synth.PEDAL_CHANNELS:
+            assert all(np.array_equal(logs["noisy"][0][k], logs[m][0][k]) for m in synth.PEDALS)
+    assert logs["clean"][1]["noise_sigma"]["throttle"] == 0.0
+    assert logs["quantised"][1]["pedal_step"] == {"throttle": 1 / 255, "brake_pedal_force": 2.0}
+    for k, step in (("throttle", 1 / 255), ("brake_pedal_force", 2.0)):
+        clean, quant = logs["clean"][0][k], logs["quantised"][0][k]
+        noise = logs["noisy"][0][k] - clean
+        assert np.std(noise) == pytest.approx(synth.NOISE[k], rel=0.15)
+        assert np.all(np.abs(quant - clean) <= step / 2 + 1e-12)
+        assert np.allclose(quant / step, np.round(quant / step), rtol=0, atol=1e-9)
+        assert np.ptp(clean) > 5 * step                  # the pedal moved (throttle 0.034)
+    assert logs["clean"][0]["brake_pedal_force"][0] == 0.0       # released: exactly 0
+    assert np.max(logs["quantised"][0]["brake_pedal_force"]) == 302.0   # 301 N: the 2 N step
