@@ -22,7 +22,9 @@ and range):
     ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad).
 ``coastdown``
     From ``speed`` straight ahead, throttle and brakes off, until the speed falls to
-    ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).
+    ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).  The driver lifts off at
+    the log's first sample, or ``lift`` seconds before it (then every logged pedal sample is
+    0).
 ``step_steer``
     At ``speed`` held by the PI speed loop, straight for ``t_step``, then the steering wheel
     ramps to ``steer`` in ``rise_time`` and is held (ISO 7401 step steer input).
@@ -72,6 +74,8 @@ PARAMS: dict[str, dict[str, Option]] = {
         "speed": Option(25.0, 8.0, 40.0, "m/s", "speed at the start"),
         "end_speed": Option(5.0, 2.0, 30.0, "m/s", "speed that ends the run"),
         "duration": Option(60.0, 1.0, 600.0, "s", "longest run"),
+        "lift": Option(0.0, 0.0, 0.5, "s", "lift-off this long before the log starts (0: at "
+                       "its first sample, the throttle falling over the first 50 ms)"),
     },
     "step_steer": {
         "speed": Option(15.0, 5.0, 35.0, "m/s", "speed, held by the speed loop"),
@@ -306,11 +310,15 @@ def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
 
 
 def coast_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
-    """Inputs off (before t = 0 the speed held); the run ends at ``end_speed``."""
+    """Inputs off (before ``t = -lift`` the speed held); the run ends at ``end_speed``.
+
+    With ``lift`` >= one driver update (50 ms) the throttle has reached 0 when the log
+    starts: every logged pedal sample is the released pedal.
+    """
     speed = SpeedLoop(spec, lambda t: o["speed"], dt)
 
     def drive(t: float, x: dict) -> dict | str:
-        if t < 0:
+        if t < -o["lift"]:
             return {"delta_sw": 0.0, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
         if _speed(x) <= o["end_speed"]:
             return f"the speed fell to {o['end_speed']:g} m/s"

@@ -18,7 +18,7 @@ import pytest
 from mintime import manoeuvres, synth
 from mintime.cli import main
 from mintime.errors import InputError
-from mintime.logs import read_log
+from mintime.logs import LogWarning, read_log
 from tests.steady import steady_turn
 from vehicle.context import G
 from vehicle.model import build_vehicle, load
@@ -233,7 +233,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     assert truth["model_extra"]["cornering_stiffness"]["tir"] == "LKY"
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
     assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
-    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0}
+    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0, "lift": 0.0}
     assert truth["pedals"] == "noisy" and truth["pedal_step"] is None
     assert truth["description"] == "a coast-down from 25 m/s to 5 m/s"
 
@@ -257,6 +257,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
      "the braking run of this car ended after 0.20 s"),
     (dict(manoeuvre="coastdown", pedals="analog"), "--pedals 'analog' is unknown; give one "
      "of noisy, clean, quantised"),
+    (dict(manoeuvre="coastdown", lift=1.0), "lift=1 is outside 0..0.5 s"),
 ])
 def test_errors(spec, call, match):
     """Every input error names what is wrong (the last: the run ends before 1 s)."""
@@ -300,3 +301,23 @@ def test_pedal_modes_change_only_the_pedals(spec):
         assert np.ptp(clean) > 5 * step                  # the pedal moved (throttle 0.034)
     assert logs["clean"][0]["brake_pedal_force"][0] == 0.0       # released: exactly 0
     assert np.max(logs["quantised"][0]["brake_pedal_force"]) == 302.0   # 301 N: the 2 N step
+
+
+def test_clean_coastdown_pedals_are_dead_channels_the_reader_excludes(spec, tmp_path):
+    """``--pedals clean`` coast-down lifted off before the log (``lift=0.1``): every throttle and
+    brake sample is exactly 0.  ``read_log`` reads it and excludes both as constant ("dead")
+    channels with a warning each, keeping the rest.  Lifting at the log's first sample
+    (``lift=0``, the default) the first samples still show the throttle falling."""
+    log, truth = synth.synth(spec, "coastdown", {}, True, 0, {}, pedals="clean", duration=2.0,
+                             lift=0.1)
+    assert np.all(log["throttle"] == 0.0) and np.all(log["brake_pedal_force"] == 0.0)
+    synth.write(tmp_path, "coastdown", log, truth)
+    with pytest.warns(LogWarning) as seen:
+        read = read_log(tmp_path / "coastdown.csv")[0]
+    messages = [str(w.message) for w in seen]
+    for k in synth.PEDAL_CHANNELS:
+        assert read.excluded[k].startswith("constant at 0")
+        assert any(f"{k} (column '{k}') excluded: constant at 0" in m for m in messages)
+    assert "speed" in read.channels and "throttle" not in read.channels
+    early, _ = synth.synth(spec, "coastdown", {}, False, 0, {}, pedals="clean", duration=1.0)
+    assert early["throttle"][0] > 0.1 and np.all(early["throttle"][5:] == 0.0)
