@@ -19,7 +19,11 @@ and range):
     dynamics ``e'' + 2 (v/l) e' + (v/l)^2 e = 0``), and a proportional-integral yaw-rate loop
     from the Ackermann feed-forward steers to it.  A PI speed loop ramps ``v_ref = speed + ramp
     t``.  The run stops when the car can no longer hold the radius (distance error above
-    ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad).
+    ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad) -- or, with
+    ``past`` > 0, that many seconds after the distance error first passed ``tolerance`` (the
+    limit, ``limit_time_s`` of the truth), the speed still ramping and the path controller's
+    steering saturated at the lock of the largest lateral acceleration, the car running wide
+    at its limit (:func:`circle_driver`).
 ``coastdown``
     From ``speed`` straight ahead, throttle and brakes off, until the speed falls to
     ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).  The driver lifts off at
@@ -69,6 +73,8 @@ PARAMS: dict[str, dict[str, Option]] = {
         "duration": Option(150.0, 10.0, 600.0, "s", "longest run (it ends at the limit)"),
         "tolerance": Option(0.5, 0.1, 5.0, "m", "distance from the circle that ends the run"),
         "preview": Option(6.0, 1.0, 50.0, "m", "preview length l of the path controller"),
+        "past": Option(0.0, 0.0, 10.0, "s", "ramp continued past the limit, the car leaving "
+                       "the circle (0: the run ends at the limit)"),
     },
     "coastdown": {
         "speed": Option(25.0, 8.0, 40.0, "m/s", "speed at the start"),
@@ -128,8 +134,9 @@ def describe(manoeuvre: str, opts: dict) -> str:
     o = opts
     if manoeuvre == "steady_circle":
         side = "left" if o["radius"] > 0 else "right"
+        past = f" and {o['past']:g} s past it" if o.get("past", 0.0) > 0 else ""
         return (f"a steady circle of radius {abs(o['radius']):g} m ({side}), the speed ramped "
-                f"from {o['speed']:g} m/s at {o['ramp']:g} m/s^2 to the limit")
+                f"from {o['speed']:g} m/s at {o['ramp']:g} m/s^2 to the limit{past}")
     if manoeuvre == "coastdown":
         return f"a coast-down from {o['speed']:g} m/s to {o['end_speed']:g} m/s"
     if manoeuvre == "step_steer":
@@ -277,14 +284,26 @@ def _speed(x: dict) -> float:
     return float(np.hypot(x["v_x"], x["v_y"]))
 
 
-def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
-    """The path and speed loops of ``steady_circle`` (see the module docstring)."""
+def circle_driver(spec: VehicleSpec, o: dict, dt: float, marks: dict | None = None) -> Driver:
+    """The path and speed loops of ``steady_circle`` (see the module docstring).
+
+    With ``o["past"] > 0`` the first driver update with the distance error above ``tolerance``
+    is the limit (``marks["limit_time_s"]``, its log time, and ``limit_speed_mps``); the loops go
+    on for ``past`` seconds -- the speed demand still ramping, the path controller steering
+    for the circle the car is leaving -- unless the car spins first.  Past the limit the
+    controller's output saturates at the steering wheel angle of the largest lateral
+    acceleration ``v r`` before it (``marks["held_lock_rad"]``; its integral stops, an
+    anti-windup): past the front tyres' peak more lock turns the car less, and a driver at the
+    limit holds that lock (uncapped, the controller winds the wheel to its stop within 0.4 s
+    and the front tyres slide, a_y 13 % down, on the default car).
+    """
+    marks = {} if marks is None else marks
     R, sign = abs(o["radius"]), float(np.sign(o["radius"]))
     centre = np.array([0.0, o["radius"]])
     L, ratio, l_p = spec["wheelbase"], _steering_ratio(spec), o["preview"]
     speed = SpeedLoop(spec, lambda t: o["speed"] + o["ramp"] * max(t, 0.0), dt)
     sw_max = spec["steering_wheel_max"]
-    state = {"integral": 0.0}
+    state = {"integral": 0.0, "a_y_peak": 0.0, "lock": sw_max, "limit": ""}
 
     def drive(t: float, x: dict) -> dict | str:
         v = _speed(x)
@@ -294,15 +313,29 @@ def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
         course = x["psi"] + np.arctan2(x["v_y"], x["v_x"])
         tangent = np.arctan2(sign * rho[0], -sign * rho[1])
         o_out = -sign * float(np.angle(np.exp(1j * (course - tangent))))
-        if t > 0.0 and abs(e) > o["tolerance"]:
-            return f"the car could no longer hold the radius ({e:+.2f} m off the circle)"
+        past = "limit_time_s" in marks
+        if t > 0.0 and abs(e) > o["tolerance"] and not past:
+            held = f"the car could no longer hold the radius ({e:+.2f} m off the circle)"
+            if o["past"] <= 0.0:
+                return held
+            past, state["limit"] = True, f"{held} at t = {t:.2f} s"
+            marks.update(limit_time_s=round(float(t), 6), limit_speed_mps=float(v),
+                         held_lock_rad=float(state["lock"]))
+        if past and t >= marks["limit_time_s"] + o["past"] - 1e-9:
+            return (f"{state['limit']}; ran {o['past']:g} s past the limit ({e:+.2f} m off "
+                    "the circle)")
         if abs(np.arctan2(x["v_y"], x["v_x"])) > SLIP_LIMIT:
             return "the car spun (side-slip above 0.2 rad)"
+        if t > 0.0 and not past and sign * v * x["psi_dot"] > state["a_y_peak"]:
+            state.update(a_y_peak=sign * v * x["psi_dot"], lock=abs(x["delta_sw"]))
         r_ref = sign * v * (1.0 / R + e / l_p**2 + 2.0 * o_out / l_p)
         err = r_ref - x["psi_dot"]
         gain = ratio * L / max(v, 1.0)          # steering wheel per yaw rate, kinematic
         state["integral"] += err * dt
         sw = sign * ratio * L / R + gain * (1.0 * err + 4.0 * state["integral"])
+        if past and abs(sw) > state["lock"]:
+            state["integral"] -= err * dt
+            sw = sign * state["lock"]
         if t > 0.0 and abs(sw) >= sw_max:
             return "the steering wheel reached its stop"
         return {"delta_sw": sw, "throttle": speed(t, v), "f_brake_pedal": 0.0}
@@ -362,10 +395,12 @@ def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
 
 
 def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None = None
-          ) -> tuple[dict[str, np.ndarray], str | None, dict]:
+          ) -> tuple[dict[str, np.ndarray], str | None, dict, dict]:
     """Run a driven manoeuvre of ``spec``: the model's channels at :data:`RATE`, why it ended
-    early (None: it ran its duration) and the options used.  Controls other than the three
-    inputs' rates (a torque-vectoring split) are held at 0.
+    early (None: it ran its duration), the options used and the run's marks (times and figures
+    the driver noted: ``limit_time_s`` of a circle driven ``past`` its limit; empty for the
+    others).  Controls other than the three inputs' rates (a torque-vectoring split) are held
+    at 0.
 
     Parameters
     ----------
@@ -384,6 +419,7 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of "
                          f"{', '.join(DRIVEN)}")
     o = options(manoeuvre, params)
+    marks: dict = {}
     model = model if model is not None else build_vehicle(spec)
     loop = ClosedLoop(model, model.parameter_values())
     dt = loop.dt_driver
@@ -391,7 +427,7 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         ratio = _steering_ratio(spec)
         x0 = initial_state(spec, o["speed"], o["speed"] / o["radius"],
                            ratio * spec["wheelbase"] / o["radius"], 0.05)
-        ch, why = loop.run(x0, circle_driver(spec, o, dt), o["duration"], SETTLE)
+        ch, why = loop.run(x0, circle_driver(spec, o, dt, marks), o["duration"], SETTLE)
     elif manoeuvre == "coastdown":
         ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
                            coast_driver(spec, o, dt), o["duration"], SETTLE)
@@ -401,4 +437,4 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
     else:
         ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
                            braking_driver(spec, o, dt), 600.0, SETTLE)
-    return ch, why, o
+    return ch, why, o, marks

@@ -121,13 +121,13 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None, *
     if manoeuvre not in MANOEUVRES:
         raise InputError(f"unknown manoeuvre {manoeuvre!r}; give one of {', '.join(MANOEUVRES)}")
     if manoeuvre in DRIVEN:
-        ch, ended, opts = drive(spec, manoeuvre, params)
+        ch, ended, opts, marks = drive(spec, manoeuvre, params)
         if ch["t"][-1] < 1.0:
             raise InputError(f"the {manoeuvre} run of this car ended after "
                              f"{ch['t'][-1]:.2f} s ({ended}); change the options (a lower "
                              "--param speed, a larger radius) or the car")
         out = _sampled(ch, ch["t"][-1], gyros)
-        out.update(_stopped=None, _ended=ended, _options=opts,
+        out.update(_stopped=None, _ended=ended, _options=opts, _marks=marks,
                    _description=describe(manoeuvre, opts))
         return out
     if params:
@@ -135,7 +135,7 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None, *
                          f"manoeuvres {', '.join(DRIVEN)} do")
     ch, stopped = _min_time_run(spec, manoeuvre, intervals)
     out = _sampled(ch, ch["t"][-1], gyros)
-    out.update(_stopped=stopped, _ended=None, _options={},
+    out.update(_stopped=stopped, _ended=None, _options={}, _marks={},
                _description=f"the minimum-time {manoeuvre} run")
     return out
 
@@ -375,7 +375,7 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
              "noise_sigma": _noise_record(noise, pedals), "pedals": pedals,
              "pedal_step": ({k: n / d for k, (n, d) in QUANTUM.items()}
                             if pedals == "quantised" else None),
-             "seed": seed, "gyros": gyros,
+             **run["_marks"], "seed": seed, "gyros": gyros,
              "timestamp_jitter_s": jitter, "jitter_clip_s": JITTER_CLIP / RATE,
              "sample_rate_hz": RATE, "duration_s": float(run["time"][-1]),
              "vehicle_file": str(spec.path) if spec.path is not None else None,

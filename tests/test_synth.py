@@ -196,6 +196,40 @@ def test_steady_circle_holds_the_radius_and_ends_at_the_limit(spec):
     assert np.max(log["ay"]) == pytest.approx(v_lim ** 2 / 15.0, rel=0.02)
 
 
+def test_steady_circle_past_the_limit_runs_wide_at_the_limit(spec):
+    """``past`` (ISO 4138 driven past the limit): the run with ``past=3`` is the run without it
+    up to the limit (bit for bit: the option changes nothing before it) and goes on for 3 s
+    after ``limit_time_s`` (within one 50 ms driver update).  Before the limit the car is within
+    ``tolerance`` of the circle (to the driver update before it: the driver checks at 20 Hz),
+    after it the distance grows past ``tolerance`` monotonically (the car spirals out).  From
+    0.5 s after the limit (the lock backed off to the one of the largest a_y) a_y is the
+    model's steady-state limit on the car's ever wider, faster path: not below the 15 m
+    circle's limit by more than 1 % (the run is not quasi-steady: speed ramping at 0.5 m/s^2,
+    lock held; measured 0.07 % below) and not above the limit on the widest radius it reaches
+    (more speed, more downforce: 15 m 1.58 g, 20 m 1.64 g)."""
+    kw = dict(speed=13.0, ramp=0.5)
+    log, truth = synth.synth(spec, "steady_circle", {}, False, 0, {}, past=3.0, **kw)
+    base, _ = synth.synth(spec, "steady_circle", {}, False, 0, {}, **kw)
+    n = len(base["time"])
+    assert all(np.array_equal(base[k], log[k][:n]) for k in base)
+    t_lim = truth["limit_time_s"]
+    assert truth["ended"].startswith("the car could no longer hold the radius")
+    assert "ran 3 s past the limit" in truth["ended"] and truth["options"]["past"] == 3.0
+    assert truth["duration_s"] == pytest.approx(t_lim + 3.0, abs=0.051)
+    assert base["time"][-1] == pytest.approx(t_lim, abs=1e-9)
+    t = log["time"]
+    e = np.hypot(log["x"], log["y"] - 15.0) - 15.0
+    assert np.max(np.abs(e[t <= t_lim - 0.05])) <= 0.5
+    assert np.all(e[t > t_lim] > 0.5) and np.all(np.diff(e[t > t_lim]) > 0)
+    model = build_vehicle(spec)
+    p = model.parameter_values()
+    a_15 = steady_limit(model, p, 15.0, 12.0, 18.0) ** 2 / 15.0
+    wide = 15.0 + float(np.max(e))
+    a_wide = steady_limit(model, p, wide, 12.0, 22.0) ** 2 / wide
+    ay = log["ay"][t > t_lim + 0.5]
+    assert np.min(ay) > 0.99 * a_15 and np.max(ay) < a_wide
+
+
 def test_jitter_keeps_times_increasing_with_the_given_spread():
     """1e5 timestamps with 1 ms jitter: strictly increasing (the errors are clipped at 0.45
     samples, 4.5 sigma, so the spread is the normal one within 1 %: the standard error of a
@@ -257,6 +291,7 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
      "the braking run of this car ended after 0.20 s"),
     (dict(manoeuvre="coastdown", pedals="analog"), "--pedals 'analog' is unknown; give one "
      "of noisy, clean, quantised"),
+    (dict(manoeuvre="steady_circle", past=20.0), "past=20 is outside 0..10 s"),
     (dict(manoeuvre="coastdown", lift=1.0), "lift=1 is outside 0..0.5 s"),
 ])
 def test_errors(spec, call, match):
