@@ -223,7 +223,7 @@ def _add_synth(sub) -> None:
         description="Write a log of the car (with --set values changed: the hidden effect) "
                     "driving a manoeuvre: skidpad and acceleration are the minimum-time runs "
                     "replayed through the time-domain model; steady_circle, coastdown, "
-                    "step_steer and braking are driven by a driver model (no "
+                    "step_steer, braking and launch are driven by a driver model (no "
                     "optimisation). Sensor noise, offsets, a wrong mass, timestamp jitter, "
                     "clean or quantised pedal channels and a car richer than the file can be "
                     "added; the truth goes to truth.json. The log says it is synthetic.")

@@ -36,6 +36,18 @@ and range):
     At ``speed`` for ``cruise`` seconds (the speed loop), then throttle off and the pedal force
     ramped at ``pedal_rate`` to ``pedal_force`` and held until the speed falls to ``end_speed``
     (straight-line braking; the stop ends the run).
+``launch``
+    From a rolling start at ``speed``, the pedal floored at the file's throttle rate, an ECU
+    traction limiter at every 100 Hz sample: an on/off torque cut with hysteresis on the
+    driven wheels' slip ratio ``kappa = omega R / v_x - 1`` (cut above ``slip_target +
+    band/2``, torque back below ``slip_target - band/2``); at ``lift_speed`` the torque
+    request steps to 0 within one sample and the car coasts for ``coast`` seconds.  The logged
+    ``throttle`` is the ECU's torque request after the limiter (what the inverter is told,
+    what loggers record), so a model without traction control can follow the log if its
+    throttle may move that fast; the log's model is built with the throttle's rate limit
+    raised to one full step per sample (:func:`launch_model`).  Default car, default options:
+    16 cuts from 0.11 s to 1.07 s (6 to 15.6 m/s: above that the downforce gives the rear
+    tyres the grip), lift-off at 2.16 s at 25.05 m/s, 3.66 s in all.
 """
 
 from __future__ import annotations
@@ -97,12 +109,24 @@ PARAMS: dict[str, dict[str, Option]] = {
         "pedal_rate": Option(2000.0, 100.0, 10000.0, "N/s", "rate of the pedal force ramp"),
         "end_speed": Option(3.0, 1.0, 20.0, "m/s", "speed that ends the run"),
     },
+    "launch": {
+        "speed": Option(6.0, 5.0, 15.0, "m/s", "rolling-start speed (from correlate's "
+                        "lowest fitted speed, 5 m/s)"),
+        "slip_target": Option(0.10, 0.03, 0.25, "-", "traction limiter's rear slip ratio "
+                              "target"),
+        "band": Option(0.04, 0.0, 0.1, "-", "hysteresis band of the limiter: cut above "
+                       "target + band/2, torque back below target - band/2"),
+        "lift_speed": Option(25.0, 8.0, 30.0, "m/s", "speed at which the driver lifts off"),
+        "coast": Option(1.5, 0.2, 10.0, "s", "coasting after the lift-off"),
+        "duration": Option(30.0, 1.0, 120.0, "s", "longest run"),
+    },
 }
 DRIVEN = tuple(PARAMS)
 RATE = 100.0            # Hz: driver and log samples
 SLIP_LIMIT = 0.2        # rad: side-slip at which the car has spun (the run ends)
 HOLD = 5                # samples per driver update (20 Hz)
 SETTLE = 1.0            # s: run before t = 0 from the rolling start, not logged
+LAUNCH_GAIN = 3.0       # m/s: least speed gained by a launch before its lift-off
 
 
 def options(manoeuvre: str, given: dict) -> dict[str, float]:
@@ -122,6 +146,10 @@ def options(manoeuvre: str, given: dict) -> dict[str, float]:
             raise InputError(f"--param {key}={value:g} is outside {o.lo:g}..{o.hi:g} {o.unit} "
                              f"({o.doc})")
         out[key] = float(value)
+    if manoeuvre == "launch" and out["lift_speed"] < out["speed"] + LAUNCH_GAIN:
+        raise InputError(f"--param lift_speed={out['lift_speed']:g} m/s must be at least "
+                         f"{LAUNCH_GAIN:g} m/s above speed={out['speed']:g} m/s (the launch "
+                         "needs a run before the lift-off)")
     if manoeuvre == "steady_circle" and abs(out["radius"]) < 5.0:
         raise InputError(f"--param radius={out['radius']:g} m: |radius| must be at least 5 m "
                          "(> 0 a left turn, < 0 a right turn)")
@@ -145,6 +173,10 @@ def describe(manoeuvre: str, opts: dict) -> str:
     if manoeuvre == "braking":
         return (f"a straight-line stop from {o['speed']:g} m/s with {o['pedal_force']:g} N on "
                 "the brake pedal")
+    if manoeuvre == "launch":
+        return (f"a launch from {o['speed']:g} m/s at full throttle with a traction limiter "
+                f"(rear slip target {o['slip_target']:g}), lifting off at "
+                f"{o['lift_speed']:g} m/s and coasting {o['coast']:g} s")
     raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of {', '.join(DRIVEN)}")
 
 
@@ -385,6 +417,59 @@ def braking_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
     return drive
 
 
+def rear_slip(spec: VehicleSpec, x: dict) -> float:
+    """The larger slip ratio of the driven wheels as the ECU computes it from the wheel speeds
+    and the car's speed: ``kappa = omega R / v_x - 1`` (ISO 8855; the model's own slip has the
+    wheel's forward speed floored at 1 m/s, the same above ~2 m/s)."""
+    v = max(x["v_x"], 1.0)
+    return max(x[f"omega_{w}"] * spec["tyre_radius"] / v - 1.0 for w in ("rl", "rr"))
+
+
+def launch_driver(spec: VehicleSpec, o: dict, dt: float, marks: dict) -> Driver:
+    """Floor it, an ECU traction limiter, lift off at ``lift_speed`` and coast (``launch``).
+
+    Before ``t = 0`` the speed loop holds ``speed``.  Then the pedal rises at the file's
+    ``throttle_rate_max`` to 1 (the foot) while the ECU, every sample, compares the driven
+    wheels' slip ratio (:func:`rear_slip`) with its thresholds: above ``slip_target + band/2``
+    it cuts the torque request to 0, below ``slip_target - band/2`` it gives the pedal's
+    request back (on/off with hysteresis).  The returned throttle is that request.  At
+    ``lift_speed`` the request is 0 from the next sample on, and ``coast`` seconds later the
+    run ends.  ``marks`` gets the number of cuts, the first and the last cut's times (the
+    stretch where the limiter acts) and the lift-off's time and speed.
+    """
+    speed = SpeedLoop(spec, lambda t: o["speed"], dt)
+    rate = spec["throttle_rate_max"]
+    cut_above = o["slip_target"] + o["band"] / 2
+    back_below = o["slip_target"] - o["band"] / 2
+    st = {"pedal": 0.0, "cut": False}
+    marks.update(tc_cuts=0, first_cut_s=None, last_cut_s=None, lift_time_s=None,
+                 lift_speed_mps=None)
+
+    def drive(t: float, x: dict) -> dict | str:
+        if t < 0:
+            st["pedal"] = x["throttle"]
+            return {"delta_sw": 0.0, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
+        if marks["lift_time_s"] is None and x["v_x"] >= o["lift_speed"]:
+            marks.update(lift_time_s=round(float(t), 6), lift_speed_mps=float(x["v_x"]))
+        if marks["lift_time_s"] is not None:
+            if t >= marks["lift_time_s"] + o["coast"] - 1e-9:
+                return f"coasted {o['coast']:g} s after the lift-off at {o['lift_speed']:g} m/s"
+            return {"delta_sw": 0.0, "throttle": 0.0, "f_brake_pedal": 0.0}
+        st["pedal"] = min(1.0, st["pedal"] + rate * dt)
+        kappa = rear_slip(spec, x)
+        if not st["cut"] and kappa > cut_above:
+            st["cut"] = True
+            marks["tc_cuts"] += 1
+            marks["last_cut_s"] = round(float(t), 6)
+            if marks["first_cut_s"] is None:
+                marks["first_cut_s"] = round(float(t), 6)
+        elif st["cut"] and kappa < back_below:
+            st["cut"] = False
+        return {"delta_sw": 0.0, "throttle": 0.0 if st["cut"] else st["pedal"],
+                "f_brake_pedal": 0.0}
+    return drive
+
+
 def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
                   delta_sw: float = 0.0, throttle: float = 0.0) -> dict[str, float]:
     """A rolling start: ``v_x = v``, wheels at free rolling ``v / R_tyre``, pose at the origin
@@ -398,9 +483,9 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
           ) -> tuple[dict[str, np.ndarray], str | None, dict, dict]:
     """Run a driven manoeuvre of ``spec``: the model's channels at :data:`RATE`, why it ended
     early (None: it ran its duration), the options used and the run's marks (times and figures
-    the driver noted: ``limit_time_s`` of a circle driven ``past`` its limit; empty for the
-    others).  Controls other than the three inputs' rates (a torque-vectoring split) are held
-    at 0.
+    the driver noted: ``limit_time_s`` of a circle driven ``past`` its limit, the launch's
+    cuts and lift-off; empty for the others).  Controls other than the three inputs' rates (a
+    torque-vectoring split) are held at 0.
 
     Parameters
     ----------
@@ -411,7 +496,8 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
     params : dict
         Options replacing the defaults of :data:`PARAMS`.
     model : Model, optional
-        The time-domain model of ``spec`` (built if not given).
+        The time-domain model of ``spec`` (built if not given; ``launch`` builds its own, see
+        :func:`launch_model`).
     """
     from vehicle.model import build_vehicle
 
@@ -420,6 +506,9 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
                          f"{', '.join(DRIVEN)}")
     o = options(manoeuvre, params)
     marks: dict = {}
+    if manoeuvre == "launch":
+        ch, why = _launch(spec, o, marks)
+        return ch, why, o, marks
     model = model if model is not None else build_vehicle(spec)
     loop = ClosedLoop(model, model.parameter_values())
     dt = loop.dt_driver
@@ -438,3 +527,32 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
                            braking_driver(spec, o, dt), 600.0, SETTLE)
     return ch, why, o, marks
+
+
+def launch_model(spec: VehicleSpec) -> Model:
+    """The model of ``launch``: ``spec`` with the throttle's rate limit raised to one full step
+    per sample, :data:`RATE` = 100 /s.
+
+    The throttle the ECU commands is a torque request, not a foot: it may go from full to
+    none within one 10 ms sample (a lift-off, a traction cut), which the file's pedal rate
+    (10 /s in the default car) forbids.  The foot's rate stays the file's in the driver
+    (:func:`launch_driver`).
+    """
+    from vehicle.model import build_vehicle
+
+    return build_vehicle(spec.with_values(throttle_rate_max=RATE))
+
+
+def _launch(spec: VehicleSpec, o: dict, marks: dict) -> tuple[dict, str | None]:
+    """The ``launch`` run: the ECU acts every sample (a :class:`ClosedLoop` with ``hold=1``)."""
+    top = spec["motor_speed_max"] / spec["gear_ratio"] * spec["tyre_radius"]
+    highest = top / (1.0 + o["slip_target"] + o["band"] / 2)
+    if o["lift_speed"] > highest:
+        raise InputError(f"--param lift_speed={o['lift_speed']:g} m/s is above {highest:.1f} "
+                         f"m/s: at the limiter's slip the motor would pass its highest speed "
+                         f"({spec['motor_speed_max']:g} rad/s, the car's top speed {top:.1f} "
+                         "m/s); give a lower lift_speed")
+    model = launch_model(spec)
+    loop = ClosedLoop(model, model.parameter_values(), hold=1)
+    return loop.run(initial_state(spec, o["speed"], throttle=0.05),
+                    launch_driver(spec, o, loop.dt_driver, marks), o["duration"], SETTLE)

@@ -8,8 +8,8 @@ event's start, sampled at 100 Hz, with white sensor noise and constant sensor of
 With ``gyros`` the log also has roll and pitch rates: the central differences of the model's
 (quasi-static) roll and pitch angles on the integrator's 200 Hz output grid.
 Every such log says so in its header comment, and so does every output made from it.
-The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer`` and ``braking`` need no
-OCP: a driver model steers, throttles and brakes the same time-domain model
+The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer``, ``braking`` and
+``launch`` need no OCP: a driver model steers, throttles and brakes the same time-domain model
 (:mod:`mintime.manoeuvres`; options ``--param``, :data:`mintime.manoeuvres.PARAMS`).
 
 What real data brings, each hidden and recorded in the truth: constant sensor offsets; a mass

@@ -293,6 +293,11 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
      "of noisy, clean, quantised"),
     (dict(manoeuvre="steady_circle", past=20.0), "past=20 is outside 0..10 s"),
     (dict(manoeuvre="coastdown", lift=1.0), "lift=1 is outside 0..0.5 s"),
+    (dict(manoeuvre="launch", speed=2.0), "speed=2 is outside 5..15 m/s"),
+    (dict(manoeuvre="launch", lift_speed=8.0), "lift_speed=8 m/s must be at least 3 m/s above "
+     "speed=6 m/s"),
+    (dict(manoeuvre="launch", lift_speed=29.0), "lift_speed=29 m/s is above 27.7 m/s: at the "
+     "limiter's slip the motor would pass its highest speed"),
 ])
 def test_errors(spec, call, match):
     """Every input error names what is wrong (the last: the run ends before 1 s)."""
@@ -356,3 +361,96 @@ def test_clean_coastdown_pedals_are_dead_channels_the_reader_excludes(spec, tmp_
     assert "speed" in read.channels and "throttle" not in read.channels
     early, _ = synth.synth(spec, "coastdown", {}, False, 0, {}, pedals="clean", duration=1.0)
     assert early["throttle"][0] > 0.1 and np.all(early["throttle"][5:] == 0.0)
+
+
+# --- launch with the ECU's traction limiter ------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def launch(spec):
+    """The default launch of the default car (no toe), noise off, clean pedals."""
+    return synth.synth(spec, "launch", {}, False, 0, {}, pedals="clean")
+
+
+def rear_slip(log, s) -> np.ndarray:
+    """The rear-left slip ratio from the log's channels, ``omega R / v - 1`` (the open
+    differential on a straight: both rear wheels alike)."""
+    return log["wheel_speed_rl"] * s["tyre_radius"] / log["speed"] - 1.0
+
+
+def rear_grip_bound(s, drive: float, speed: float) -> float:
+    """An upper bound of the rear axle's traction [N] at ``speed`` under the drive force
+    ``drive``: the static rear load, the longitudinal load transfer ``drive h / L`` (course
+    notes ch.04, as if all of the force accelerated the car) and all of the downforce on the
+    two rear tyres, each upright at the peak of the .tir file's ``F_x(kappa)`` at its load."""
+    mf = MagicFormula(read_tir(s["tyre_file"], s.tyre_overrides))
+    load = (s["mass"] * G * s["cg_to_front_axle"] + drive * s["cg_height"]) / s["wheelbase"] + \
+        0.5 * s["air_density"] * s["cla"] * speed ** 2
+    return 2 * max(float(mf.forces(k, 0.0, 0.0, load / 2)[0]) for k in np.linspace(0, 0.3, 61))
+
+
+def test_launch_limiter_cuts_on_the_slip_thresholds(spec, launch):
+    """The limiter seen from the log alone: every torque cut (the request falling to 0 at the
+    next sample) starts where the logged rear slip is above ``slip_target + band/2`` = 0.12 and
+    every return of the torque where it is below 0.08 (the hysteresis, checked from the
+    wheel-speed and speed channels, not from the driver's state); the cuts in the log are those
+    of the truth, more than 10: the limiter must act, as the full-throttle drive force
+    ``T_max G eta / R`` (3.9 kN) exceeds the rear tyres' peak force even with every newton of
+    load transfer and downforce at 6 m/s on the rear axle (:func:`rear_grip_bound`: 3.3 kN).
+    Between the first and the last cut the mean
+    slip is inside the band 0.08..0.12 (the on/off cycle's sawtooth: a cut drops the slip to
+    about 0.01 within a sample, the torque back brings it up over ~6 samples; measured 0.088);
+    the request is only ever 0 or the floored pedal's exact 1.0 there (a clean digital
+    channel)."""
+    log, truth = launch
+    o = truth["options"]
+    drive = spec["motor_torque_max"] * spec["gear_ratio"] * spec["drivetrain_efficiency"] / \
+        spec["tyre_radius"]
+    assert drive > 1.1 * rear_grip_bound(spec, drive, o["speed"])
+    hi, lo = o["slip_target"] + o["band"] / 2, o["slip_target"] - o["band"] / 2
+    t, thr, kappa = log["time"], log["throttle"], rear_slip(log, spec)
+    before_lift = t < truth["lift_time_s"] - 1e-9
+    cuts = np.flatnonzero((thr[1:] == 0.0) & (thr[:-1] > 0.0) & before_lift[:-1])
+    backs = np.flatnonzero((thr[1:] > 0.0) & (thr[:-1] == 0.0) & before_lift[:-1])
+    assert len(cuts) == truth["tc_cuts"] > 10
+    assert np.all(kappa[cuts] > hi) and np.all(kappa[backs] < lo)
+    acting = (t >= truth["first_cut_s"]) & (t <= truth["last_cut_s"])
+    assert lo < np.mean(kappa[acting]) < hi
+    assert set(np.unique(thr[acting])) == {0.0, 1.0}
+
+
+def test_launch_lift_off_is_one_sample_then_the_coast_down_closed_form(spec, launch):
+    """Lift-off at ``lift_speed``: the request is 1.0 at the lift sample and exactly 0 from the
+    next one on (a 10 ms step: the model's throttle rate raised to 100 /s for the ECU), the
+    speed there within one sample's gain (< 0.05 m/s) above 25 m/s, and the run ends ``coast``
+    later.  From 0.2 s after the lift the deceleration is road load over the equivalent mass
+    within 0.2 % (the coast-down test's tolerance and reason; before it the rear wheels, at
+    3.6 % slip at the lift, give their spin back: measured 2e-4 beyond 0.1 s)."""
+    log, truth = launch
+    t, thr = log["time"], log["throttle"]
+    i = int(np.argmin(np.abs(t - truth["lift_time_s"])))
+    assert thr[i] == 1.0 and np.all(thr[i + 1:] == 0.0)
+    assert 25.0 <= truth["lift_speed_mps"] < 25.05
+    assert log["speed"][i] == pytest.approx(truth["lift_speed_mps"], abs=1e-9)
+    assert truth["duration_s"] == pytest.approx(truth["lift_time_s"] + 1.5, abs=1e-9)
+    coast = t > truth["lift_time_s"] + 0.2
+    predicted = -road_load(spec, log["speed"][coast]) / equivalent_mass(spec)
+    assert np.max(np.abs(log["ax"][coast] / predicted - 1)) < 2e-3
+
+
+def test_cli_launch_with_quantised_pedals(tmp_path, capsys):
+    """``mintime synth launch --pedals quantised``: the written throttle is whole 1/255 steps
+    (to the CSV's 10 digits), truth.json records the mode, the steps, the cuts and the
+    lift-off, and the log says it is synthetic."""
+    out = tmp_path / "launch"
+    assert main(["synth", "launch", "--pedals", "quantised", "--param", "coast=0.5",
+                 "--out", str(out)]) == 0
+    assert "launch: " in capsys.readouterr().out
+    with pytest.warns(LogWarning, match="brake_pedal_force .* excluded: constant at 0 N"):
+        log = read_log(out / "launch.csv")[0]                   # no braking: a dead channel
+    assert any("SYNTHETIC" in c for c in log.comments)
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["pedals"] == "quantised" and truth["pedal_step"]["throttle"] == 1 / 255
+    assert truth["tc_cuts"] > 10 and truth["lift_time_s"] > truth["last_cut_s"]
+    assert truth["noise_sigma"]["throttle"] == 0.0 and truth["noise_sigma"]["ay"] == 0.15
+    steps = log.channels["throttle"] * 255
+    assert np.max(np.abs(steps - np.round(steps))) < 1e-6
