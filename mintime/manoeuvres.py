@@ -19,10 +19,16 @@ and range):
     dynamics ``e'' + 2 (v/l) e' + (v/l)^2 e = 0``), and a proportional-integral yaw-rate loop
     from the Ackermann feed-forward steers to it.  A PI speed loop ramps ``v_ref = speed + ramp
     t``.  The run stops when the car can no longer hold the radius (distance error above
-    ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad).
+    ``tolerance``, the steering wheel at its stop, or a side-slip above 0.2 rad) -- or, with
+    ``past`` > 0, that many seconds after the distance error first passed ``tolerance`` (the
+    limit, ``limit_time_s`` of the truth), the speed still ramping and the path controller's
+    steering saturated at the lock of the largest lateral acceleration, the car running wide
+    at its limit (:func:`circle_driver`).
 ``coastdown``
     From ``speed`` straight ahead, throttle and brakes off, until the speed falls to
-    ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).
+    ``end_speed`` or ``duration`` has passed (SAE J2263 coast-down).  The driver lifts off at
+    the log's first sample, or ``lift`` seconds before it (then every logged pedal sample is
+    0).
 ``step_steer``
     At ``speed`` held by the PI speed loop, straight for ``t_step``, then the steering wheel
     ramps to ``steer`` in ``rise_time`` and is held (ISO 7401 step steer input).
@@ -30,6 +36,18 @@ and range):
     At ``speed`` for ``cruise`` seconds (the speed loop), then throttle off and the pedal force
     ramped at ``pedal_rate`` to ``pedal_force`` and held until the speed falls to ``end_speed``
     (straight-line braking; the stop ends the run).
+``launch``
+    From a rolling start at ``speed``, the pedal floored at the file's throttle rate, an ECU
+    traction limiter at every 100 Hz sample: an on/off torque cut with hysteresis on the
+    driven wheels' slip ratio ``kappa = omega R / v_x - 1`` (cut above ``slip_target +
+    band/2``, torque back below ``slip_target - band/2``); at ``lift_speed`` the torque
+    request steps to 0 within one sample and the car coasts for ``coast`` seconds.  The logged
+    ``throttle`` is the ECU's torque request after the limiter (what the inverter is told,
+    what loggers record), so a model without traction control can follow the log if its
+    throttle may move that fast; the log's model is built with the throttle's rate limit
+    raised to one full step per sample (:func:`launch_model`).  Default car, default options:
+    16 cuts from 0.11 s to 1.07 s (6 to 15.6 m/s: above that the downforce gives the rear
+    tyres the grip), lift-off at 2.16 s at 25.05 m/s, 3.66 s in all.
 """
 
 from __future__ import annotations
@@ -67,11 +85,15 @@ PARAMS: dict[str, dict[str, Option]] = {
         "duration": Option(150.0, 10.0, 600.0, "s", "longest run (it ends at the limit)"),
         "tolerance": Option(0.5, 0.1, 5.0, "m", "distance from the circle that ends the run"),
         "preview": Option(6.0, 1.0, 50.0, "m", "preview length l of the path controller"),
+        "past": Option(0.0, 0.0, 10.0, "s", "ramp continued past the limit, the car leaving "
+                       "the circle (0: the run ends at the limit)"),
     },
     "coastdown": {
         "speed": Option(25.0, 8.0, 40.0, "m/s", "speed at the start"),
         "end_speed": Option(5.0, 2.0, 30.0, "m/s", "speed that ends the run"),
         "duration": Option(60.0, 1.0, 600.0, "s", "longest run"),
+        "lift": Option(0.0, 0.0, 0.5, "s", "lift-off this long before the log starts (0: at "
+                       "its first sample, the throttle falling over the first 50 ms)"),
     },
     "step_steer": {
         "speed": Option(15.0, 5.0, 35.0, "m/s", "speed, held by the speed loop"),
@@ -87,12 +109,24 @@ PARAMS: dict[str, dict[str, Option]] = {
         "pedal_rate": Option(2000.0, 100.0, 10000.0, "N/s", "rate of the pedal force ramp"),
         "end_speed": Option(3.0, 1.0, 20.0, "m/s", "speed that ends the run"),
     },
+    "launch": {
+        "speed": Option(6.0, 5.0, 15.0, "m/s", "rolling-start speed (from correlate's "
+                        "lowest fitted speed, 5 m/s)"),
+        "slip_target": Option(0.10, 0.03, 0.25, "-", "traction limiter's rear slip ratio "
+                              "target"),
+        "band": Option(0.04, 0.0, 0.1, "-", "hysteresis band of the limiter: cut above "
+                       "target + band/2, torque back below target - band/2"),
+        "lift_speed": Option(25.0, 8.0, 30.0, "m/s", "speed at which the driver lifts off"),
+        "coast": Option(1.5, 0.2, 10.0, "s", "coasting after the lift-off"),
+        "duration": Option(30.0, 1.0, 120.0, "s", "longest run"),
+    },
 }
 DRIVEN = tuple(PARAMS)
 RATE = 100.0            # Hz: driver and log samples
 SLIP_LIMIT = 0.2        # rad: side-slip at which the car has spun (the run ends)
 HOLD = 5                # samples per driver update (20 Hz)
 SETTLE = 1.0            # s: run before t = 0 from the rolling start, not logged
+LAUNCH_GAIN = 3.0       # m/s: least speed gained by a launch before its lift-off
 
 
 def options(manoeuvre: str, given: dict) -> dict[str, float]:
@@ -112,6 +146,10 @@ def options(manoeuvre: str, given: dict) -> dict[str, float]:
             raise InputError(f"--param {key}={value:g} is outside {o.lo:g}..{o.hi:g} {o.unit} "
                              f"({o.doc})")
         out[key] = float(value)
+    if manoeuvre == "launch" and out["lift_speed"] < out["speed"] + LAUNCH_GAIN:
+        raise InputError(f"--param lift_speed={out['lift_speed']:g} m/s must be at least "
+                         f"{LAUNCH_GAIN:g} m/s above speed={out['speed']:g} m/s (the launch "
+                         "needs a run before the lift-off)")
     if manoeuvre == "steady_circle" and abs(out["radius"]) < 5.0:
         raise InputError(f"--param radius={out['radius']:g} m: |radius| must be at least 5 m "
                          "(> 0 a left turn, < 0 a right turn)")
@@ -124,8 +162,9 @@ def describe(manoeuvre: str, opts: dict) -> str:
     o = opts
     if manoeuvre == "steady_circle":
         side = "left" if o["radius"] > 0 else "right"
+        past = f" and {o['past']:g} s past it" if o.get("past", 0.0) > 0 else ""
         return (f"a steady circle of radius {abs(o['radius']):g} m ({side}), the speed ramped "
-                f"from {o['speed']:g} m/s at {o['ramp']:g} m/s^2 to the limit")
+                f"from {o['speed']:g} m/s at {o['ramp']:g} m/s^2 to the limit{past}")
     if manoeuvre == "coastdown":
         return f"a coast-down from {o['speed']:g} m/s to {o['end_speed']:g} m/s"
     if manoeuvre == "step_steer":
@@ -134,6 +173,10 @@ def describe(manoeuvre: str, opts: dict) -> str:
     if manoeuvre == "braking":
         return (f"a straight-line stop from {o['speed']:g} m/s with {o['pedal_force']:g} N on "
                 "the brake pedal")
+    if manoeuvre == "launch":
+        return (f"a launch from {o['speed']:g} m/s at full throttle with a traction limiter "
+                f"(rear slip target {o['slip_target']:g}), lifting off at "
+                f"{o['lift_speed']:g} m/s and coasting {o['coast']:g} s")
     raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of {', '.join(DRIVEN)}")
 
 
@@ -273,14 +316,26 @@ def _speed(x: dict) -> float:
     return float(np.hypot(x["v_x"], x["v_y"]))
 
 
-def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
-    """The path and speed loops of ``steady_circle`` (see the module docstring)."""
+def circle_driver(spec: VehicleSpec, o: dict, dt: float, marks: dict | None = None) -> Driver:
+    """The path and speed loops of ``steady_circle`` (see the module docstring).
+
+    With ``o["past"] > 0`` the first driver update with the distance error above ``tolerance``
+    is the limit (``marks["limit_time_s"]``, its log time, and ``limit_speed_mps``); the loops go
+    on for ``past`` seconds -- the speed demand still ramping, the path controller steering
+    for the circle the car is leaving -- unless the car spins first.  Past the limit the
+    controller's output saturates at the steering wheel angle of the largest lateral
+    acceleration ``v r`` before it (``marks["held_lock_rad"]``; its integral stops, an
+    anti-windup): past the front tyres' peak more lock turns the car less, and a driver at the
+    limit holds that lock (uncapped, the controller winds the wheel to its stop within 0.4 s
+    and the front tyres slide, a_y 13 % down, on the default car).
+    """
+    marks = {} if marks is None else marks
     R, sign = abs(o["radius"]), float(np.sign(o["radius"]))
     centre = np.array([0.0, o["radius"]])
     L, ratio, l_p = spec["wheelbase"], _steering_ratio(spec), o["preview"]
     speed = SpeedLoop(spec, lambda t: o["speed"] + o["ramp"] * max(t, 0.0), dt)
     sw_max = spec["steering_wheel_max"]
-    state = {"integral": 0.0}
+    state = {"integral": 0.0, "a_y_peak": 0.0, "lock": sw_max, "limit": ""}
 
     def drive(t: float, x: dict) -> dict | str:
         v = _speed(x)
@@ -290,15 +345,29 @@ def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
         course = x["psi"] + np.arctan2(x["v_y"], x["v_x"])
         tangent = np.arctan2(sign * rho[0], -sign * rho[1])
         o_out = -sign * float(np.angle(np.exp(1j * (course - tangent))))
-        if t > 0.0 and abs(e) > o["tolerance"]:
-            return f"the car could no longer hold the radius ({e:+.2f} m off the circle)"
+        past = "limit_time_s" in marks
+        if t > 0.0 and abs(e) > o["tolerance"] and not past:
+            held = f"the car could no longer hold the radius ({e:+.2f} m off the circle)"
+            if o["past"] <= 0.0:
+                return held
+            past, state["limit"] = True, f"{held} at t = {t:.2f} s"
+            marks.update(limit_time_s=round(float(t), 6), limit_speed_mps=float(v),
+                         held_lock_rad=float(state["lock"]))
+        if past and t >= marks["limit_time_s"] + o["past"] - 1e-9:
+            return (f"{state['limit']}; ran {o['past']:g} s past the limit ({e:+.2f} m off "
+                    "the circle)")
         if abs(np.arctan2(x["v_y"], x["v_x"])) > SLIP_LIMIT:
             return "the car spun (side-slip above 0.2 rad)"
+        if t > 0.0 and not past and sign * v * x["psi_dot"] > state["a_y_peak"]:
+            state.update(a_y_peak=sign * v * x["psi_dot"], lock=abs(x["delta_sw"]))
         r_ref = sign * v * (1.0 / R + e / l_p**2 + 2.0 * o_out / l_p)
         err = r_ref - x["psi_dot"]
         gain = ratio * L / max(v, 1.0)          # steering wheel per yaw rate, kinematic
         state["integral"] += err * dt
         sw = sign * ratio * L / R + gain * (1.0 * err + 4.0 * state["integral"])
+        if past and abs(sw) > state["lock"]:
+            state["integral"] -= err * dt
+            sw = sign * state["lock"]
         if t > 0.0 and abs(sw) >= sw_max:
             return "the steering wheel reached its stop"
         return {"delta_sw": sw, "throttle": speed(t, v), "f_brake_pedal": 0.0}
@@ -306,11 +375,15 @@ def circle_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
 
 
 def coast_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
-    """Inputs off (before t = 0 the speed held); the run ends at ``end_speed``."""
+    """Inputs off (before ``t = -lift`` the speed held); the run ends at ``end_speed``.
+
+    With ``lift`` >= one driver update (50 ms) the throttle has reached 0 when the log
+    starts: every logged pedal sample is the released pedal.
+    """
     speed = SpeedLoop(spec, lambda t: o["speed"], dt)
 
     def drive(t: float, x: dict) -> dict | str:
-        if t < 0:
+        if t < -o["lift"]:
             return {"delta_sw": 0.0, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
         if _speed(x) <= o["end_speed"]:
             return f"the speed fell to {o['end_speed']:g} m/s"
@@ -344,6 +417,59 @@ def braking_driver(spec: VehicleSpec, o: dict, dt: float) -> Driver:
     return drive
 
 
+def rear_slip(spec: VehicleSpec, x: dict) -> float:
+    """The larger slip ratio of the driven wheels as the ECU computes it from the wheel speeds
+    and the car's speed: ``kappa = omega R / v_x - 1`` (ISO 8855; the model's own slip has the
+    wheel's forward speed floored at 1 m/s, the same above ~2 m/s)."""
+    v = max(x["v_x"], 1.0)
+    return max(x[f"omega_{w}"] * spec["tyre_radius"] / v - 1.0 for w in ("rl", "rr"))
+
+
+def launch_driver(spec: VehicleSpec, o: dict, dt: float, marks: dict) -> Driver:
+    """Floor it, an ECU traction limiter, lift off at ``lift_speed`` and coast (``launch``).
+
+    Before ``t = 0`` the speed loop holds ``speed``.  Then the pedal rises at the file's
+    ``throttle_rate_max`` to 1 (the foot) while the ECU, every sample, compares the driven
+    wheels' slip ratio (:func:`rear_slip`) with its thresholds: above ``slip_target + band/2``
+    it cuts the torque request to 0, below ``slip_target - band/2`` it gives the pedal's
+    request back (on/off with hysteresis).  The returned throttle is that request.  At
+    ``lift_speed`` the request is 0 from the next sample on, and ``coast`` seconds later the
+    run ends.  ``marks`` gets the number of cuts, the first and the last cut's times (the
+    stretch where the limiter acts) and the lift-off's time and speed.
+    """
+    speed = SpeedLoop(spec, lambda t: o["speed"], dt)
+    rate = spec["throttle_rate_max"]
+    cut_above = o["slip_target"] + o["band"] / 2
+    back_below = o["slip_target"] - o["band"] / 2
+    st = {"pedal": 0.0, "cut": False}
+    marks.update(tc_cuts=0, first_cut_s=None, last_cut_s=None, lift_time_s=None,
+                 lift_speed_mps=None)
+
+    def drive(t: float, x: dict) -> dict | str:
+        if t < 0:
+            st["pedal"] = x["throttle"]
+            return {"delta_sw": 0.0, "throttle": speed(t, _speed(x)), "f_brake_pedal": 0.0}
+        if marks["lift_time_s"] is None and x["v_x"] >= o["lift_speed"]:
+            marks.update(lift_time_s=round(float(t), 6), lift_speed_mps=float(x["v_x"]))
+        if marks["lift_time_s"] is not None:
+            if t >= marks["lift_time_s"] + o["coast"] - 1e-9:
+                return f"coasted {o['coast']:g} s after the lift-off at {o['lift_speed']:g} m/s"
+            return {"delta_sw": 0.0, "throttle": 0.0, "f_brake_pedal": 0.0}
+        st["pedal"] = min(1.0, st["pedal"] + rate * dt)
+        kappa = rear_slip(spec, x)
+        if not st["cut"] and kappa > cut_above:
+            st["cut"] = True
+            marks["tc_cuts"] += 1
+            marks["last_cut_s"] = round(float(t), 6)
+            if marks["first_cut_s"] is None:
+                marks["first_cut_s"] = round(float(t), 6)
+        elif st["cut"] and kappa < back_below:
+            st["cut"] = False
+        return {"delta_sw": 0.0, "throttle": 0.0 if st["cut"] else st["pedal"],
+                "f_brake_pedal": 0.0}
+    return drive
+
+
 def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
                   delta_sw: float = 0.0, throttle: float = 0.0) -> dict[str, float]:
     """A rolling start: ``v_x = v``, wheels at free rolling ``v / R_tyre``, pose at the origin
@@ -354,10 +480,12 @@ def initial_state(spec: VehicleSpec, v: float, yaw_rate: float = 0.0,
 
 
 def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None = None
-          ) -> tuple[dict[str, np.ndarray], str | None, dict]:
+          ) -> tuple[dict[str, np.ndarray], str | None, dict, dict]:
     """Run a driven manoeuvre of ``spec``: the model's channels at :data:`RATE`, why it ended
-    early (None: it ran its duration) and the options used.  Controls other than the three
-    inputs' rates (a torque-vectoring split) are held at 0.
+    early (None: it ran its duration), the options used and the run's marks (times and figures
+    the driver noted: ``limit_time_s`` of a circle driven ``past`` its limit, the launch's
+    cuts and lift-off; empty for the others).  Controls other than the three inputs' rates (a
+    torque-vectoring split) are held at 0.
 
     Parameters
     ----------
@@ -368,7 +496,8 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
     params : dict
         Options replacing the defaults of :data:`PARAMS`.
     model : Model, optional
-        The time-domain model of ``spec`` (built if not given).
+        The time-domain model of ``spec`` (built if not given; ``launch`` builds its own, see
+        :func:`launch_model`).
     """
     from vehicle.model import build_vehicle
 
@@ -376,6 +505,10 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of "
                          f"{', '.join(DRIVEN)}")
     o = options(manoeuvre, params)
+    marks: dict = {}
+    if manoeuvre == "launch":
+        ch, why = _launch(spec, o, marks)
+        return ch, why, o, marks
     model = model if model is not None else build_vehicle(spec)
     loop = ClosedLoop(model, model.parameter_values())
     dt = loop.dt_driver
@@ -383,7 +516,7 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         ratio = _steering_ratio(spec)
         x0 = initial_state(spec, o["speed"], o["speed"] / o["radius"],
                            ratio * spec["wheelbase"] / o["radius"], 0.05)
-        ch, why = loop.run(x0, circle_driver(spec, o, dt), o["duration"], SETTLE)
+        ch, why = loop.run(x0, circle_driver(spec, o, dt, marks), o["duration"], SETTLE)
     elif manoeuvre == "coastdown":
         ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
                            coast_driver(spec, o, dt), o["duration"], SETTLE)
@@ -393,4 +526,33 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
     else:
         ch, why = loop.run(initial_state(spec, o["speed"], throttle=0.05),
                            braking_driver(spec, o, dt), 600.0, SETTLE)
-    return ch, why, o
+    return ch, why, o, marks
+
+
+def launch_model(spec: VehicleSpec) -> Model:
+    """The model of ``launch``: ``spec`` with the throttle's rate limit raised to one full step
+    per sample, :data:`RATE` = 100 /s.
+
+    The throttle the ECU commands is a torque request, not a foot: it may go from full to
+    none within one 10 ms sample (a lift-off, a traction cut), which the file's pedal rate
+    (10 /s in the default car) forbids.  The foot's rate stays the file's in the driver
+    (:func:`launch_driver`).
+    """
+    from vehicle.model import build_vehicle
+
+    return build_vehicle(spec.with_values(throttle_rate_max=RATE))
+
+
+def _launch(spec: VehicleSpec, o: dict, marks: dict) -> tuple[dict, str | None]:
+    """The ``launch`` run: the ECU acts every sample (a :class:`ClosedLoop` with ``hold=1``)."""
+    top = spec["motor_speed_max"] / spec["gear_ratio"] * spec["tyre_radius"]
+    highest = top / (1.0 + o["slip_target"] + o["band"] / 2)
+    if o["lift_speed"] > highest:
+        raise InputError(f"--param lift_speed={o['lift_speed']:g} m/s is above {highest:.1f} "
+                         f"m/s: at the limiter's slip the motor would pass its highest speed "
+                         f"({spec['motor_speed_max']:g} rad/s, the car's top speed {top:.1f} "
+                         "m/s); give a lower lift_speed")
+    model = launch_model(spec)
+    loop = ClosedLoop(model, model.parameter_values(), hold=1)
+    return loop.run(initial_state(spec, o["speed"], throttle=0.05),
+                    launch_driver(spec, o, loop.dt_driver, marks), o["duration"], SETTLE)

@@ -18,7 +18,7 @@ import pytest
 from mintime import manoeuvres, synth
 from mintime.cli import main
 from mintime.errors import InputError
-from mintime.logs import read_log
+from mintime.logs import LogWarning, read_log
 from tests.steady import steady_turn
 from vehicle.context import G
 from vehicle.model import build_vehicle, load
@@ -196,6 +196,40 @@ def test_steady_circle_holds_the_radius_and_ends_at_the_limit(spec):
     assert np.max(log["ay"]) == pytest.approx(v_lim ** 2 / 15.0, rel=0.02)
 
 
+def test_steady_circle_past_the_limit_runs_wide_at_the_limit(spec):
+    """``past`` (ISO 4138 driven past the limit): the run with ``past=3`` is the run without it
+    up to the limit (bit for bit: the option changes nothing before it) and goes on for 3 s
+    after ``limit_time_s`` (within one 50 ms driver update).  Before the limit the car is within
+    ``tolerance`` of the circle (to the driver update before it: the driver checks at 20 Hz),
+    after it the distance grows past ``tolerance`` monotonically (the car spirals out).  From
+    0.5 s after the limit (the lock backed off to the one of the largest a_y) a_y is the
+    model's steady-state limit on the car's ever wider, faster path: not below the 15 m
+    circle's limit by more than 1 % (the run is not quasi-steady: speed ramping at 0.5 m/s^2,
+    lock held; measured 0.07 % below) and not above the limit on the widest radius it reaches
+    (more speed, more downforce: 15 m 1.58 g, 20 m 1.64 g)."""
+    kw = dict(speed=13.0, ramp=0.5)
+    log, truth = synth.synth(spec, "steady_circle", {}, False, 0, {}, past=3.0, **kw)
+    base, _ = synth.synth(spec, "steady_circle", {}, False, 0, {}, **kw)
+    n = len(base["time"])
+    assert all(np.array_equal(base[k], log[k][:n]) for k in base)
+    t_lim = truth["limit_time_s"]
+    assert truth["ended"].startswith("the car could no longer hold the radius")
+    assert "ran 3 s past the limit" in truth["ended"] and truth["options"]["past"] == 3.0
+    assert truth["duration_s"] == pytest.approx(t_lim + 3.0, abs=0.051)
+    assert base["time"][-1] == pytest.approx(t_lim, abs=1e-9)
+    t = log["time"]
+    e = np.hypot(log["x"], log["y"] - 15.0) - 15.0
+    assert np.max(np.abs(e[t <= t_lim - 0.05])) <= 0.5
+    assert np.all(e[t > t_lim] > 0.5) and np.all(np.diff(e[t > t_lim]) > 0)
+    model = build_vehicle(spec)
+    p = model.parameter_values()
+    a_15 = steady_limit(model, p, 15.0, 12.0, 18.0) ** 2 / 15.0
+    wide = 15.0 + float(np.max(e))
+    a_wide = steady_limit(model, p, wide, 12.0, 22.0) ** 2 / wide
+    ay = log["ay"][t > t_lim + 0.5]
+    assert np.min(ay) > 0.99 * a_15 and np.max(ay) < a_wide
+
+
 def test_jitter_keeps_times_increasing_with_the_given_spread():
     """1e5 timestamps with 1 ms jitter: strictly increasing (the errors are clipped at 0.45
     samples, 4.5 sigma, so the spread is the normal one within 1 %: the standard error of a
@@ -233,7 +267,8 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     assert truth["model_extra"]["cornering_stiffness"]["tir"] == "LKY"
     assert truth["model_extra"]["aligning_moment"]["switch"] == "aligning_moment"
     assert truth["timestamp_jitter_s"] == 0.001 and truth["noise_sigma"]["ay"] == 0.15
-    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0}
+    assert truth["options"] == {"speed": 25.0, "end_speed": 5.0, "duration": 1.0, "lift": 0.0}
+    assert truth["pedals"] == "noisy" and truth["pedal_step"] is None
     assert truth["description"] == "a coast-down from 25 m/s to 5 m/s"
 
 
@@ -254,6 +289,15 @@ def test_cli_writes_a_log_correlate_can_read_and_the_whole_truth(tmp_path, capsy
     (dict(manoeuvre="coastdown", offsets={"ay": "x"}), "--offset ay='x' must be a number"),
     (dict(manoeuvre="braking", speed=6.0, cruise=0.2, end_speed=20.0),
      "the braking run of this car ended after 0.20 s"),
+    (dict(manoeuvre="coastdown", pedals="analog"), "--pedals 'analog' is unknown; give one "
+     "of noisy, clean, quantised"),
+    (dict(manoeuvre="steady_circle", past=20.0), "past=20 is outside 0..10 s"),
+    (dict(manoeuvre="coastdown", lift=1.0), "lift=1 is outside 0..0.5 s"),
+    (dict(manoeuvre="launch", speed=2.0), "speed=2 is outside 5..15 m/s"),
+    (dict(manoeuvre="launch", lift_speed=8.0), "lift_speed=8 m/s must be at least 3 m/s above "
+     "speed=6 m/s"),
+    (dict(manoeuvre="launch", lift_speed=29.0), "lift_speed=29 m/s is above 27.7 m/s: at the "
+     "limiter's slip the motor would pass its highest speed"),
 ])
 def test_errors(spec, call, match):
     """Every input error names what is wrong (the last: the run ends before 1 s)."""
@@ -269,3 +313,144 @@ def test_drive_refuses_a_min_time_event(spec):
         manoeuvres.drive(spec, "skidpad", {})
     with pytest.raises(InputError, match="unknown driven manoeuvre 'skidpad'"):
         manoeuvres.describe("skidpad", {})
+
+
+# --- pedal channels as a logger records them -----------------------------------------------------
+
+def test_pedal_modes_change_only_the_pedals(spec):
+    """``pedals``: a stop from 12 m/s (speed-loop throttle, then the brake ramp) logged noisy,
+    clean and quantised with one seed.  Every other channel is the same array in all three (the
+    pedals' noise is drawn and dropped: a seed's noise on the others does not depend on the
+    mode).  Noisy minus clean is the sensor noise of :data:`mintime.synth.NOISE`: its std within
+    15 % (about 200 samples: the standard error of a std is 5 %).  Quantised is clean rounded to
+    the sensor's step: integer multiples of 1/255 and 2 N, at most half a step from clean."""
+    kw = dict(speed=12.0, cruise=0.5, pedal_force=301.0, end_speed=6.0)
+    logs = {mode: synth.synth(spec, "braking", {}, True, 3, {}, pedals=mode, **kw)
+            for mode in synth.PEDALS}
+    for k in logs["noisy"][0]:
+        if k not in synth.PEDAL_CHANNELS:
+            assert all(np.array_equal(logs["noisy"][0][k], logs[m][0][k]) for m in synth.PEDALS)
+    assert logs["clean"][1]["noise_sigma"]["throttle"] == 0.0
+    assert logs["quantised"][1]["pedal_step"] == {"throttle": 1 / 255, "brake_pedal_force": 2.0}
+    for k, step in (("throttle", 1 / 255), ("brake_pedal_force", 2.0)):
+        clean, quant = logs["clean"][0][k], logs["quantised"][0][k]
+        noise = logs["noisy"][0][k] - clean
+        assert np.std(noise) == pytest.approx(synth.NOISE[k], rel=0.15)
+        assert np.all(np.abs(quant - clean) <= step / 2 + 1e-12)
+        assert np.allclose(quant / step, np.round(quant / step), rtol=0, atol=1e-9)
+        assert np.ptp(clean) > 5 * step                  # the pedal moved (throttle 0.034)
+    assert logs["clean"][0]["brake_pedal_force"][0] == 0.0       # released: exactly 0
+    assert np.max(logs["quantised"][0]["brake_pedal_force"]) == 302.0   # 301 N: the 2 N step
+
+
+def test_clean_coastdown_pedals_are_dead_channels_the_reader_excludes(spec, tmp_path):
+    """``--pedals clean`` coast-down lifted off before the log (``lift=0.1``): every throttle and
+    brake sample is exactly 0.  ``read_log`` reads it and excludes both as constant ("dead")
+    channels with a warning each, keeping the rest.  Lifting at the log's first sample
+    (``lift=0``, the default) the first samples still show the throttle falling."""
+    log, truth = synth.synth(spec, "coastdown", {}, True, 0, {}, pedals="clean", duration=2.0,
+                             lift=0.1)
+    assert np.all(log["throttle"] == 0.0) and np.all(log["brake_pedal_force"] == 0.0)
+    synth.write(tmp_path, "coastdown", log, truth)
+    with pytest.warns(LogWarning) as seen:
+        read = read_log(tmp_path / "coastdown.csv")[0]
+    messages = [str(w.message) for w in seen]
+    for k in synth.PEDAL_CHANNELS:
+        assert read.excluded[k].startswith("constant at 0")
+        assert any(f"{k} (column '{k}') excluded: constant at 0" in m for m in messages)
+    assert "speed" in read.channels and "throttle" not in read.channels
+    early, _ = synth.synth(spec, "coastdown", {}, False, 0, {}, pedals="clean", duration=1.0)
+    assert early["throttle"][0] > 0.1 and np.all(early["throttle"][5:] == 0.0)
+
+
+# --- launch with the ECU's traction limiter ------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def launch(spec):
+    """The default launch of the default car (no toe), noise off, clean pedals."""
+    return synth.synth(spec, "launch", {}, False, 0, {}, pedals="clean")
+
+
+def rear_slip(log, s) -> np.ndarray:
+    """The rear-left slip ratio from the log's channels, ``omega R / v - 1`` (the open
+    differential on a straight: both rear wheels alike)."""
+    return log["wheel_speed_rl"] * s["tyre_radius"] / log["speed"] - 1.0
+
+
+def rear_grip_bound(s, drive: float, speed: float) -> float:
+    """An upper bound of the rear axle's traction [N] at ``speed`` under the drive force
+    ``drive``: the static rear load, the longitudinal load transfer ``drive h / L`` (course
+    notes ch.04, as if all of the force accelerated the car) and all of the downforce on the
+    two rear tyres, each upright at the peak of the .tir file's ``F_x(kappa)`` at its load."""
+    mf = MagicFormula(read_tir(s["tyre_file"], s.tyre_overrides))
+    load = (s["mass"] * G * s["cg_to_front_axle"] + drive * s["cg_height"]) / s["wheelbase"] + \
+        0.5 * s["air_density"] * s["cla"] * speed ** 2
+    return 2 * max(float(mf.forces(k, 0.0, 0.0, load / 2)[0]) for k in np.linspace(0, 0.3, 61))
+
+
+def test_launch_limiter_cuts_on_the_slip_thresholds(spec, launch):
+    """The limiter seen from the log alone: every torque cut (the request falling to 0 at the
+    next sample) starts where the logged rear slip is above ``slip_target + band/2`` = 0.12 and
+    every return of the torque where it is below 0.08 (the hysteresis, checked from the
+    wheel-speed and speed channels, not from the driver's state); the cuts in the log are those
+    of the truth, more than 10: the limiter must act, as the full-throttle drive force
+    ``T_max G eta / R`` (3.9 kN) exceeds the rear tyres' peak force even with every newton of
+    load transfer and downforce at 6 m/s on the rear axle (:func:`rear_grip_bound`: 3.3 kN).
+    Between the first and the last cut the mean
+    slip is inside the band 0.08..0.12 (the on/off cycle's sawtooth: a cut drops the slip to
+    about 0.01 within a sample, the torque back brings it up over ~6 samples; measured 0.088);
+    the request is only ever 0 or the floored pedal's exact 1.0 there (a clean digital
+    channel)."""
+    log, truth = launch
+    o = truth["options"]
+    drive = spec["motor_torque_max"] * spec["gear_ratio"] * spec["drivetrain_efficiency"] / \
+        spec["tyre_radius"]
+    assert drive > 1.1 * rear_grip_bound(spec, drive, o["speed"])
+    hi, lo = o["slip_target"] + o["band"] / 2, o["slip_target"] - o["band"] / 2
+    t, thr, kappa = log["time"], log["throttle"], rear_slip(log, spec)
+    before_lift = t < truth["lift_time_s"] - 1e-9
+    cuts = np.flatnonzero((thr[1:] == 0.0) & (thr[:-1] > 0.0) & before_lift[:-1])
+    backs = np.flatnonzero((thr[1:] > 0.0) & (thr[:-1] == 0.0) & before_lift[:-1])
+    assert len(cuts) == truth["tc_cuts"] > 10
+    assert np.all(kappa[cuts] > hi) and np.all(kappa[backs] < lo)
+    acting = (t >= truth["first_cut_s"]) & (t <= truth["last_cut_s"])
+    assert lo < np.mean(kappa[acting]) < hi
+    assert set(np.unique(thr[acting])) == {0.0, 1.0}
+
+
+def test_launch_lift_off_is_one_sample_then_the_coast_down_closed_form(spec, launch):
+    """Lift-off at ``lift_speed``: the request is 1.0 at the lift sample and exactly 0 from the
+    next one on (a 10 ms step: the model's throttle rate raised to 100 /s for the ECU), the
+    speed there within one sample's gain (< 0.05 m/s) above 25 m/s, and the run ends ``coast``
+    later.  From 0.2 s after the lift the deceleration is road load over the equivalent mass
+    within 0.2 % (the coast-down test's tolerance and reason; before it the rear wheels, at
+    3.6 % slip at the lift, give their spin back: measured 2e-4 beyond 0.1 s)."""
+    log, truth = launch
+    t, thr = log["time"], log["throttle"]
+    i = int(np.argmin(np.abs(t - truth["lift_time_s"])))
+    assert thr[i] == 1.0 and np.all(thr[i + 1:] == 0.0)
+    assert 25.0 <= truth["lift_speed_mps"] < 25.05
+    assert log["speed"][i] == pytest.approx(truth["lift_speed_mps"], abs=1e-9)
+    assert truth["duration_s"] == pytest.approx(truth["lift_time_s"] + 1.5, abs=1e-9)
+    coast = t > truth["lift_time_s"] + 0.2
+    predicted = -road_load(spec, log["speed"][coast]) / equivalent_mass(spec)
+    assert np.max(np.abs(log["ax"][coast] / predicted - 1)) < 2e-3
+
+
+def test_cli_launch_with_quantised_pedals(tmp_path, capsys):
+    """``mintime synth launch --pedals quantised``: the written throttle is whole 1/255 steps
+    (to the CSV's 10 digits), truth.json records the mode, the steps, the cuts and the
+    lift-off, and the log says it is synthetic."""
+    out = tmp_path / "launch"
+    assert main(["synth", "launch", "--pedals", "quantised", "--param", "coast=0.5",
+                 "--out", str(out)]) == 0
+    assert "launch: " in capsys.readouterr().out
+    with pytest.warns(LogWarning, match="brake_pedal_force .* excluded: constant at 0 N"):
+        log = read_log(out / "launch.csv")[0]                   # no braking: a dead channel
+    assert any("SYNTHETIC" in c for c in log.comments)
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["pedals"] == "quantised" and truth["pedal_step"]["throttle"] == 1 / 255
+    assert truth["tc_cuts"] > 10 and truth["lift_time_s"] > truth["last_cut_s"]
+    assert truth["noise_sigma"]["throttle"] == 0.0 and truth["noise_sigma"]["ay"] == 0.15
+    steps = log.channels["throttle"] * 255
+    assert np.max(np.abs(steps - np.round(steps))) < 1e-6
