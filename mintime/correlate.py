@@ -39,7 +39,7 @@ import numpy as np
 from mintime import fit_guess, significance
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
-    Segment, independent, merged_score_test, merged_warm, solve_segments
+    Segment, independent, merged_score_test, merged_warm, profile_fit, solve_segments
 from ocp.model import Model
 from ocp.simulate import add_planar_pose
 from vehicle.context import G
@@ -93,6 +93,7 @@ BY_CHANNEL = {o.channel: o for o in OBSERVATIONS}
 RATE_WEIGHT = 1e-4
 BOUND_WIDENING = 6.0     # noise sigmas by which a measured input's bounds are widened
 REFIT_TOP = 3            # candidates refitted after the ranking
+VISIBLE = 1.0            # noise sigmas a finding must move some fitted channel by
 # Gaussian priors of the sensor offsets (standard deviation, SI, by log channel): the size a
 # real offset has.  An IMU mounted within 1 deg of level sees 0.17 m/s^2 of gravity on a_x or
 # a_y, plus a MEMS bias of ~0.05 m/s^2: 0.3 m/s^2; an automotive MEMS gyro's bias is within
@@ -303,16 +304,19 @@ def mesh_samples(log, k: int, sigma: dict[str, float]) -> np.ndarray:
 
 
 def quantum(values: np.ndarray) -> float:
-    """The resolution of a quantised channel: the smallest step between distinct values if
-    every step is a whole multiple of it (within 1 %), else 0."""
+    """The resolution of a quantised channel: the largest ``q`` -- the smallest step between
+    distinct values, or that divided by 2..10 -- of which every step between distinct values is
+    a whole multiple (within 2 % of ``q``); 0 if there is none (not quantised, or too few
+    values to tell)."""
     u = np.unique(np.asarray(values, float)[np.isfinite(values)])
     if len(u) < 3:
         return 0.0
     d = np.diff(u)
-    q = float(d.min())
-    if q <= 0 or np.max(np.abs(d / q - np.round(d / q))) > 0.01:
-        return 0.0
-    return q
+    for k in range(1, 11):
+        q = float(d.min()) / k
+        if q > 0 and np.max(np.abs(d / q - np.round(d / q))) <= 0.02:
+            return q
+    return 0.0
 
 
 def input_sigma(values: np.ndarray, nodes: np.ndarray, noise: float, floor: float) -> float:
@@ -672,7 +676,11 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     Significance: the statistic is chi^2 with one degree of freedom when the candidate's value
     is right; with n candidates tried, one is called significant above the (1 - alpha/n)
     quantile (Bonferroni: the chance that any of them passes by noise alone is at most alpha,
-    default 1 %).  Look-alikes: candidates whose residual signatures (the change of the
+    default 1 %).  The ranking is by the statistic (the first-order chi^2 drop: what explains
+    most); ``significant`` uses it with each channel's residuals weighted by the inverse of its
+    dispersion (its residual variance over the noise's, with the one-step estimate applied:
+    :mod:`mintime.significance`), so that a misfit elsewhere is not taken for the effect.
+    Look-alikes: candidates whose residual signatures (the change of the
     normalised residuals per unit change of the magnitude, the rest refitted) have a cosine
     above 0.9 in magnitude: these logs cannot tell them apart.
     """
@@ -689,23 +697,26 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     sig = {p: t["signature"] / (np.linalg.norm(t["signature"]) or 1.0) for p, t in tests.items()}
     segs = [sf for _, r in parts for sf in r.segments]
     resid = significance.residual_vector(segs, problem.measured)
-    blocks = significance.block_ids(segs, problem.measured)
+    n_res = sum(r.n_residuals for _, r in parts)
+    share = max(n_res - sum(r.n_free for _, r in parts), 1.0) / max(n_res, 1)
     rows = []
     for p, t in tests.items():
         c = cands[p]
         value = problem.free[p][0]
         alike = [cands[q].name for q in tests if q != p and abs(float(sig[p] @ sig[q])) > 0.9]
-        phi = significance.dispersion(t["signature"], resid + t["signature"] * t["step"],
-                                      blocks)
-        stat = t["statistic"] / max(1.0, phi)
+        one_step = resid + t["signature"] * t["step"]      # the candidate fitted, to 1st order
+        phi = significance.channel_dispersion(one_step, len(problem.measured), share)
+        robust, var_ratio = significance.scaled_statistic(t["signature"], resid, phi)
         rows.append({"name": c.name, "parameter": p, "value": value,
-                     "score": t["score"], "statistic": stat,
-                     "statistic_white": t["statistic"], "dispersion": phi,
+                     "score": t["score"], "statistic": t["statistic"],
+                     "statistic_robust": robust,
+                     "dispersion": dict(zip((n.removeprefix("meas_") for n in problem.measured),
+                                            phi.tolist())),
+                     "information": t["information"],
                      "magnitude_one_step": value + t["step"],
-                     "stderr": t["stderr"] * np.sqrt(max(1.0, phi)),
-                     "significant": bool(stat > crit), "critical": crit,
-                     "kind": c.kind, "look_alikes": alike,
-                     "_signature": t["signature"], "_blocks": blocks})
+                     "stderr": t["stderr"] * np.sqrt(var_ratio),
+                     "significant": bool(robust > crit), "critical": crit,
+                     "kind": c.kind, "look_alikes": alike, "_signature": t["signature"]})
     rows.sort(key=lambda r: -r["statistic"])
     for i, r in enumerate(rows):
         r["rank"] = i + 1
@@ -737,14 +748,46 @@ def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
     return solver, merged_warm(parts)
 
 
+class Refitter:
+    """Refits of a base fit with shared vehicle values freed.  Over logs solved apart, one
+    value is refitted by :func:`ocp.estimation.profile_fit` (each log in its own solver: the
+    memory of the largest log, not of all together); several values, or a joint base fit, use
+    the solver of all logs together (:func:`joint_solver`, built when first needed)."""
+
+    def __init__(self, parts: list, problem: FitProblem, ipopt: dict | None = None):
+        self.parts, self.problem, self.ipopt = parts, problem, ipopt
+        self._joint: tuple | None = None
+
+    @property
+    def measured(self) -> tuple[str, ...]:
+        return self.problem.measured
+
+    def joint(self) -> tuple[EstimationSolver, dict]:
+        if self._joint is None:
+            self._joint = joint_solver(self.parts, self.problem, self.ipopt)
+        return self._joint
+
+    def fit(self, free: dict[str, tuple[float, float]], information: float | None = None
+            ) -> FitResult:
+        """The base fit with ``free`` (name -> bounds) freed, from the base optimum;
+        ``information``: the score test's for a single value (the profile fit's first
+        curvature)."""
+        if len(self.parts) > 1 and len(free) == 1 and information:
+            (name, bounds), = free.items()
+            return profile_fit(self.parts, name, bounds, self.problem.free[name][0],
+                               information)
+        solver, warm = self.joint()
+        return solver.solve(warm, free=free)
+
+
 def _estimate(res: FitResult, name: str) -> dict:
     """A fitted value with its standard error and 95 % interval (1.96 standard errors)."""
     value, se = res.estimates[name], res.stderr(name)
     return {"magnitude": value, "stderr": se, "ci95": [value - 1.96 * se, value + 1.96 * se]}
 
 
-def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
-          critical: float, also: tuple = (), row: dict | None = None) -> dict:
+def refit(refitter: Refitter, base: FitResult, candidate, critical: float, also: tuple = (),
+          row: dict | None = None) -> dict:
     """Fit ``candidate``'s magnitude (free over its realistic range ``lo..hi``), everything
     else as in the base fit, started from the base fit's optimum; the candidates ``also``
     (effects added in earlier rounds) free with it, their magnitudes under ``together``.
@@ -757,7 +800,8 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
     ``significant``: drop above ``critical`` and not on a limit.
     """
     p = candidate.parameter
-    res = solver.solve(warm, free={c.parameter: (c.lo, c.hi) for c in (candidate, *also)})
+    res = refitter.fit({c.parameter: (c.lo, c.hi) for c in (candidate, *also)},
+                       (row or {}).get("information"))
     if not res.stats["success"]:
         return {"converged": False, "status": res.stats["status"],
                 "iterations": res.stats["iterations"]}
@@ -767,19 +811,22 @@ def refit(solver: EstimationSolver, warm: dict, base: FitResult, candidate,
     on_limit = min(value - candidate.lo, candidate.hi - value) < 1e-3 * span
     before, after = channel_metrics(base), channel_metrics(res)
     drop_white = base.chi2 - res.chi2
-    phi = 1.0
-    if row is not None and "_signature" in row:     # the robust variance, refit residuals
-        phi = significance.dispersion(row["_signature"], significance.residual_vector(
-            res.segments, solver.tr.problem.measured), row["_blocks"])
-    inflate = max(1.0, phi)
-    drop = drop_white / inflate
-    se = est["stderr"] * np.sqrt(inflate)
+    measured = refitter.measured
+    r_base = significance.residual_vector(base.segments, measured)
+    r_ref = significance.residual_vector(res.segments, measured)
+    phi = significance.channel_dispersion(r_ref, len(measured), res.dof / res.n_residuals)
+    drop = significance.scaled_drop(r_base, r_ref, phi)
+    var_ratio = significance.scaled_statistic(row["_signature"], r_ref, phi)[1] \
+        if row is not None and "_signature" in row else 1.0
+    se = est["stderr"] * np.sqrt(var_ratio)
     est.update(stderr=se, ci95=[value - 1.96 * se, value + 1.96 * se])
     change = significance.largest_change(base.segments, res.segments)
     return {"converged": True, **est, "chi2_drop": drop, "chi2_drop_white": drop_white,
-            "dispersion": phi, "largest_change": change,
+            "dispersion": dict(zip((n.removeprefix("meas_") for n in measured), phi.tolist())),
+            "largest_change": change,
             "chi2_per_dof_after": res.chi2 / max(res.dof, 1.0), "on_limit": bool(on_limit),
-            "significant": bool(drop > critical and not on_limit and change["value"] > 1.0),
+            "significant": bool(drop > critical and not on_limit),
+            "visible": bool(change["value"] >= VISIBLE),
             "nrmse_before": {c: m["nrmse"] for c, m in before.items()},
             "nrmse_after": {c: after[c]["nrmse"] for c in before if c in after},
             "rms_over_sigma_after": {c: after[c]["rms_over_sigma"] for c in before
@@ -800,10 +847,10 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     if not rows:
         return None
     cands = {c.parameter: c for c in in_model(problem.model)}
-    solver, warm = joint_solver(parts, problem, ipopt)
+    refitter = Refitter(parts, problem, ipopt)
     for r in rows[:top]:
-        r["refit"] = refit(solver, warm, base, cands[r["parameter"]], r["critical"], row=r)
-    return solver, warm
+        r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
+    return refitter
 
 
 def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitResult,
@@ -829,8 +876,8 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
     cands = {c.name: c for c in _candidates(problem)}
     also = tuple(cands[n] for n in added_before(spec) if n in cands and n != name)
     if "refit" not in row or also:      # the row keeps it: the verdict is of the added fit
-        solver, warm = joint or joint_solver(parts, problem, ipopt)
-        row["refit"] = refit(solver, warm, base, cands[name], row["critical"], also, row)
+        row["refit"] = refit(joint or Refitter(parts, problem, ipopt), base, cands[name],
+                             row["critical"], also, row)
     f = row["refit"]
     if not f["converged"]:
         raise SolveError(f"IPOPT did not converge fitting {name} ({f['status']} after "
@@ -888,16 +935,27 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
     done = [r for r in rows if r.get("refit", {}).get("converged")]
     crit = rows[0]["critical"] if rows else float("nan")
     best = max(done, key=lambda r: r["refit"]["chi2_drop"], default=None)
-    sig = [r for r in done if r["refit"]["significant"]]
+    stat = [r for r in done if r["refit"]["significant"]]
+    sig = [r for r in stat if r["refit"].get("visible", True)]
     out = {"rule": f"chi^2 drop > {crit:.2f} (alpha {alpha:g}, Bonferroni over {len(rows)} "
-                   "candidates) with the magnitude inside its realistic range",
-           "false_alarm_rate": alpha, "critical": crit, "effect": None,
+                   "candidates, each channel weighted by its dispersion) with the magnitude "
+                   "inside its realistic range, moving some fitted channel by at least its "
+                   "noise", "false_alarm_rate": alpha, "critical": crit, "effect": None,
            "chi2_per_dof_before": base.chi2_per_dof}
     if not sig:
         drop = best["refit"]["chi2_drop"] if best else 0.0
         out["text"] = (f"no effect explains a significant part of the residual (largest chi^2 "
                        f"drop {drop:.1f} <= {crit:.1f}" +
                        (f", {best['name']}" if best else "") + ")")
+        if stat:
+            top = max(stat, key=lambda r: r["refit"]["chi2_drop"])
+            ch = top["refit"]["largest_change"]
+            out["text"] = (f"no effect is a finding: {top['name']} is significant (chi^2 drop "
+                           f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}, {top['parameter']} = "
+                           f"{top['refit']['magnitude']:.4g}) but moves no fitted channel by "
+                           f"as much as its noise (largest {ch['value']:.2f} sigma, "
+                           f"{ch['channel']}); logs nearer the limit where it acts would show "
+                           "it")
         remainder = base.chi2_per_dof
     else:
         top = max(sig, key=lambda r: r["refit"]["chi2_drop"])

@@ -771,6 +771,17 @@ class EstimationSolver:
                          solve_time_s=sum(d["solve_time_s"] for d in done), stages=done)
         return res
 
+    def score(self, result: FitResult, names: list[str]) -> dict[str, float]:
+        """The slope of the optimal objective in each held shared parameter of ``names`` at
+        ``result`` (physical units; the gradient of the Lagrangian, the first part of
+        :meth:`score_test` without its KKT solve)."""
+        tr, v = self.tr, result.warm["x"]
+        g = np.array(self._grad(v)).ravel()
+        A = ca.DM(self.jac_g(v, ca.DM())[1])
+        grad_l = g + np.array(ca.mtimes(A.T, ca.DM(result.warm["lam_g"]))).ravel()
+        return {n: float(grad_l[tr.free_names.index(n)] / tr.theta_scale[
+            tr.free_names.index(n)]) for n in names}
+
     def warm_nlp(self) -> ca.Function:
         """The NLP solver for warm starts (built on first use, same derivatives): IPOPT starts
         from the given primal-dual point with a small barrier (:data:`ocp.solve.WARM_IPOPT`) instead of
@@ -1000,9 +1011,16 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None
         sub = dataclasses.replace(problem, segments=[seg])
         solver = EstimationSolver(EstimationTranscription(sub), ipopt, progress)
         parts.append((solver, strategy(solver) if strategy else solver.solve()))
-    results = [r for _, r in parts]
-    ng = len(problem.free)
-    names = list(problem.free) + [n for r in results for n in r.names[ng:]]
+    return merge_results(list(problem.free), [r for _, r in parts]), parts
+
+
+def merge_results(free: list[str], results: list[FitResult]) -> FitResult:
+    """The :class:`FitResult` of independent segment fits together (``free``: the shared
+    parameters, all held or fitted alike in each): chi^2, residual and fitted-value counts add
+    up, the local parameters' covariance is block-diagonal; ``stats``: the worst status, the
+    largest iteration count, summed times, ``failed`` (the segments that did not converge)."""
+    ng = len(free)
+    names = list(free) + [n for r in results for n in r.names[ng:]]
     cov = np.zeros((len(names), len(names)))
     est = dict(results[0].estimates)
     i = ng
@@ -1016,13 +1034,76 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None
     stats.update(iterations=max(r.stats["iterations"] for r in results),
                  iterations_total=sum(r.stats["iterations"] for r in results),
                  solve_time_s=sum(r.stats["solve_time_s"] for r in results),
-                 build_time_s=sum(r.stats["build_time_s"] for r in results),
-                 objective=sum(r.stats["objective"] for r in results), segments_solved=len(parts),
+                 build_time_s=sum(r.stats.get("build_time_s", 0.0) for r in results),
+                 objective=sum(r.stats["objective"] for r in results),
+                 segments_solved=len(results),
                  failed=[r.segments[0].name for r in results if not r.stats["success"]])
-    merged = FitResult(est, names, cov, [s for r in results for s in r.segments],
-                       sum(r.chi2 for r in results), sum(r.n_residuals for r in results),
-                       sum(r.n_free for r in results), stats)
-    return merged, parts
+    return FitResult(est, names, cov, [s for r in results for s in r.segments],
+                     sum(r.chi2 for r in results), sum(r.n_residuals for r in results),
+                     sum(r.n_free for r in results), stats)
+
+
+def profile_fit(parts: list[tuple[EstimationSolver, FitResult]], name: str,
+                bounds: tuple[float, float], start: float, information: float,
+                tol: float = 1e-3, max_iter: int = 15) -> FitResult:
+    """Fit one shared parameter ``name`` over independent segments, each kept in its own
+    solver: Newton's method on the profile objective ``F(theta) = sum_s F_s(theta)``, each
+    ``F_s`` a segment's optimum with ``theta`` held (a warm re-solve), whose slope is the
+    segment's score (the envelope theorem: :meth:`EstimationSolver.score`).  The curvature
+    starts at ``information`` (the sum of the segments' score-test information at ``start``)
+    and is updated by secants; a step that raises ``F`` is halved.  The same optimum as the
+    joint fit of all segments with ``name`` free (the joint problem's KKT conditions are the
+    segments' plus ``sum_s score_s = 0``), at the memory of the largest segment instead of all.
+
+    Returns the merged :class:`FitResult` at the optimum (``theta``'s variance the inverse
+    curvature; ``stats['profile']``: each iterate's value, summed score and ``F``; ``success``
+    False if a re-solve failed or the iteration did not settle within ``max_iter``).
+    """
+    lo, hi = bounds
+    theta, H = float(np.clip(start, lo, hi)), max(float(information), 1e-300)
+    warms = [r.warm for _, r in parts]
+
+    def at(value):
+        res = [s.solve(w, free={name: (value, value)}) for (s, _), w in zip(parts, warms)]
+        ok = all(r.stats["success"] for r in res)
+        score = sum(s.score(r, [name])[name] for (s, _), r in zip(parts, res)) if ok else np.nan
+        return res, ok, score, sum(r.stats["objective"] for r in res)
+
+    res, ok, g, F = at(theta)
+    trace, iterations = [(theta, g, F)], sum(r.stats["iterations"] for r in res)
+    converged = False
+    for _ in range(max_iter):
+        if not ok:
+            break
+        step = -g / H
+        new = float(np.clip(theta + step, lo, hi))
+        if abs(new - theta) <= tol / np.sqrt(H):
+            converged = True
+            break
+        for _half in range(4):
+            res2, ok2, g2, F2 = at(new)
+            iterations += sum(r.stats["iterations"] for r in res2)
+            if ok2 and F2 <= F + 1e-9 * abs(F):
+                break
+            new = theta + 0.5 * (new - theta)
+        if not ok2:
+            ok = False
+            break
+        if abs(new - theta) > 0 and (g2 - g) / (new - theta) > 0:
+            H = (g2 - g) / (new - theta)            # the secant: the profile's curvature
+        warms = [r.warm for r in res2]
+        theta, res, g, F = new, res2, g2, F2
+        trace.append((theta, g, F))
+    merged = merge_results(list(parts[0][0].tr.problem.free), res)
+    j = merged.names.index(name)
+    merged.estimates[name] = theta
+    merged.covariance[j, j] = 1.0 / H
+    merged.n_free += 1.0
+    merged.stats.update(success=bool(ok and converged), iterations=iterations,
+                        profile=[{"value": t, "score": s, "objective": f} for t, s, f in trace])
+    if ok and not converged:
+        merged.stats["status"] = "Profile_Not_Settled"
+    return merged
 
 
 def merged_score_test(parts: list[tuple[EstimationSolver, FitResult]],

@@ -134,19 +134,32 @@ def test_input_steps_get_mesh_nodes_and_their_sigma_its_resolution():
         pytest.approx(0.01, rel=0.1)
 
 
-def test_the_block_dispersion_is_one_for_white_residuals_and_large_for_a_misfit():
-    """phi = V / S: about 1 for white unit residuals (200 blocks: within 0.3, four standard
-    errors sqrt(2/200)); a residual that runs in stretches of one sign where the signature
-    does gives phi of the order of the block's length in samples."""
-    rng = np.random.default_rng(2)
-    n, per = 10_000, 50
-    blocks = np.arange(n) // per
-    sig = rng.normal(size=n)
-    assert significance.dispersion(sig, rng.normal(size=n), blocks) == \
-        pytest.approx(1.0, abs=0.3)
-    sig = np.ones(n)
-    misfit = np.repeat(rng.choice([-1.0, 1.0], n // per), per) + rng.normal(size=n)
-    assert significance.dispersion(sig, misfit, blocks) > 0.5 * per
+def test_a_misfitting_channel_is_weighted_by_its_dispersion():
+    """Two channels, 5000 residuals each: white unit noise on the first, a misfit of variance 9
+    on the second.  The dispersions are 1 (floored) and 9 within 5 % (the relative standard
+    error of a variance from 5000 samples is 2 %); a candidate whose signature lives in the
+    misfitting channel keeps a ninth of its statistic (exactly: one channel), one living in
+    the white channel keeps all of it (within that channel's 5 %), and a refit that trades the misfit channel's chi^2
+    against the other's gains nothing."""
+    rng = np.random.default_rng(3)
+    n = 5000
+    r = np.column_stack([rng.normal(size=n), 3.0 * rng.normal(size=n)]).ravel()
+    phi = significance.channel_dispersion(r, 2, 1.0)
+    assert phi[0] == pytest.approx(1.0, abs=0.05) and phi[1] == pytest.approx(9.0, rel=0.05)
+    sig = np.zeros((n, 2))
+    sig[:, 1] = 1.0
+    bias = r + 0.05 * sig.ravel()
+    white = (sig.ravel() @ bias) ** 2 / (sig.ravel() @ sig.ravel())
+    scaled, ratio = significance.scaled_statistic(sig.ravel(), bias, phi)
+    assert scaled == pytest.approx(white / phi[1], rel=1e-12)
+    assert ratio == pytest.approx(phi[1], rel=1e-12)
+    sig = np.zeros((n, 2))
+    sig[:, 0] = 1.0
+    white = (sig.ravel() @ r) ** 2 / n
+    assert significance.scaled_statistic(sig.ravel(), r, phi)[0] == pytest.approx(white, rel=0.05)
+    refit = r.reshape(n, 2) * [1.02, 0.97]      # 6 % off the misfit, 4 % onto the white
+    assert significance.scaled_drop(r, refit.ravel(), phi) < 0 < \
+        float(np.sum(r**2) - np.sum(refit**2))
 
 
 @pytest.mark.slow

@@ -406,3 +406,28 @@ def test_priors_must_be_on_free_parameters_with_a_positive_sigma():
     with pytest.raises(ValueError, match="positive sigma"):
         FitProblem(_model(), [_segment("a", t)], ("y_x",), local={"c": (-1.0, 1.0)},
                    priors={"c": (0.0, 0.0)})
+
+
+def test_a_profile_fit_over_segments_solved_apart_equals_the_joint_fit():
+    """k freed over two segments that are kept in their own solvers (Newton on the profile
+    objective, each segment re-solved warm at every k): the joint fit's k, chi^2 and standard
+    error (k within 1e-5 of its value: the profile's stopping rule 1e-3 standard errors;
+    chi^2 1e-6; the standard error, the inverse secant curvature against the Gauss-Newton
+    covariance, within 5 %), and the slope of the optimal objective (``score``) equals the
+    score test's."""
+    from ocp.estimation import merged_score_test, profile_fit, solve_segments
+    rng = np.random.default_rng(21)
+    segs = [_segment("a", np.linspace(0, 3, 61), 0.2, rng),
+            _segment("b", np.linspace(5, 8, 61), -0.1, rng, x0=-0.2)]
+    pb = FitProblem(_model(), segs, ("y_x", "s"), free={"k": (1.8, 1.8)},
+                    local={"c": (-1.0, 1.0)}, regularisation={"u": 1e-8})
+    joint = EstimationSolver(EstimationTranscription(pb)).solve(free={"k": (0.1, 10.0)})
+    merged, parts = solve_segments(pb)
+    st = merged_score_test(parts, ["k"])["k"]
+    assert sum(s.score(r, ["k"])["k"] for s, r in parts) == pytest.approx(st["score"],
+                                                                         rel=1e-6)
+    prof = profile_fit(parts, "k", (0.1, 10.0), 1.8, st["information"])
+    assert prof.stats["success"], prof.stats
+    assert prof.estimates["k"] == pytest.approx(joint.estimates["k"], abs=1e-5)
+    assert prof.chi2 == pytest.approx(joint.chi2, rel=1e-6)
+    assert prof.stderr("k") == pytest.approx(joint.stderr("k"), rel=0.05)
