@@ -157,7 +157,7 @@ def test_a_misfitting_channel_is_weighted_by_its_dispersion():
     sig[:, 0] = 1.0
     white = (sig.ravel() @ r) ** 2 / n
     assert significance.scaled_statistic(sig.ravel(), r, phi)[0] == pytest.approx(white, rel=0.05)
-    refit = r.reshape(n, 2) * [1.02, 0.97]      # 6 % off the misfit, 4 % onto the white
+    refit = r.reshape(n, 2) * [1.04, 0.97]      # 6 % of chi^2 off the misfit, 8 % onto the white
     assert significance.scaled_drop(r, refit.ravel(), phi) < 0 < \
         float(np.sum(r**2) - np.sum(refit**2))
 
