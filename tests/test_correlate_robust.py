@@ -229,3 +229,65 @@ def test_a_null_car_whose_logs_misfit_one_channel_gives_no_finding(tmp_path, spe
                       cor.Options(candidates=True, separate=False))
     assert c.fit.chi2_per_dof > 1.3
     assert c.verdict["effect"] is None, c.verdict["text"]
+
+
+def _synth_log(tmp_path, spec, manoeuvre, seed, name=None, **kw):
+    """A SYNTHETIC log file through ``mintime.synth.synth`` (its pedal and past-the-limit
+    options), written and read back, and its truth."""
+    log, truth = synth.synth(spec, manoeuvre, {}, True, seed, {}, **kw)
+    path = _write(tmp_path, log, name or manoeuvre)
+    return path, truth
+
+
+@pytest.mark.slow
+def test_a_ramp_past_the_limit_fits_and_only_past_it_may_fail(tmp_path, spec):
+    """ISO 4138 ramp on the skid-pad radius from 6 m/s at 0.5 m/s^2, driven 3 s past the limit
+    (the car leaves the circle, the path controller saturated): the fit converges to the noise;
+    a failing stretch, if any, lies after the limit (the model drives the same car, so none is
+    expected; stated so the test says what is allowed)."""
+    path, truth = _synth_log(tmp_path, spec, "steady_circle", 21, radius=9.125, speed=6.0,
+                             ramp=0.5, past=3.0)
+    c = cor.correlate(spec, logs.read_log(path))
+    _check_at_the_noise(c)
+    for s in c.stretches:
+        assert s["t_end"] >= truth["limit_time_s"], s
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pedals", ["clean", "quantised"])
+def test_a_traction_limited_launch_with_clean_or_quantised_pedals_fits(tmp_path, spec, pedals):
+    """A launch whose logged throttle is an ECU traction limiter's torque request (cut to 0 and
+    back within one 10 ms sample, over a dozen times), then a lift-off step, the pedals logged
+    noise-free or quantised (throttle in 1/255): the mesh has nodes at the steps, the input
+    rates are free within a sample, and the fit reaches the noise with the throttle within
+    1.2 sigma (before: chi^2/dof 196 at 25 Hz)."""
+    path, _ = _synth_log(tmp_path, spec, "launch", 31, pedals=pedals)
+    c = cor.correlate(spec, logs.read_log(path))
+    _check_at_the_noise(c)
+    assert c.channels["throttle"]["rms_over_sigma"] < 1.2
+    assert next(iter(c.mesh.values()))["step_nodes"] > 20
+    if pedals == "quantised":
+        assert next(iter(c.mesh.values()))["input_sigma"]["throttle"] >= \
+            (1 / 255) / np.sqrt(12) * 0.999
+
+
+DAY = [("acceleration", {}), ("skidpad", {}), ("coastdown", {}), ("step_steer", {}),
+       ("steady_circle", {"radius": 20.0, "speed": 8.0, "ramp": 0.3}),
+       ("steady_circle", {"radius": -20.0, "speed": 8.0, "ramp": 0.3}),
+       ("steady_circle", {"radius": 9.125, "speed": 5.0, "ramp": 0.2}),
+       ("steady_circle", {"radius": -9.125, "speed": 5.0, "ramp": 0.2})]
+
+
+@pytest.mark.long
+def test_the_whole_test_day_fits_and_ranks_nothing_on_a_null_car(tmp_path, spec):
+    """Eight logs of a test day (about 4 minutes of driving: the minimum-time acceleration and
+    skid-pad, a coast-down, a step steer, four circles both ways at 20 m and the skid-pad
+    radius), nothing hidden: every log converges within the iteration budget, the whole fit
+    is at the noise, and ``--rank`` finds nothing significant."""
+    pieces = []
+    for k, (man, opts) in enumerate(DAY):
+        path, _ = _synth_log(tmp_path, spec, man, 40 + k, name=f"day_{k}_{man}", **opts)
+        pieces += logs.read_log(path)
+    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    _check_at_the_noise(c)
+    assert c.verdict["effect"] is None, c.verdict["text"]
