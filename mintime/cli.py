@@ -511,8 +511,17 @@ def format_candidates(corr) -> list[str]:
             fit = f"{'not converged: ' + f['status']:>62}"
         else:
             fit = f"{'(one step ' + format(r['magnitude_one_step'], '.4g') + ')':>37}{'':>25}"
+        off = {e["name"] for e in corr.catalogue if e.get("file_off")}
+        held = f"{'off':>12}" if r["name"] in off else f"{r['value']:>12.4g}"
+        test = " (profile)" if r.get("test") == "profile" else ""
         lines.append(f"    {r['rank']:>2}{mark}{r['name']:<22}{r['statistic']:>10.1f}"
-                     f"{r['value']:>12.4g}{fit}  {', '.join(r['look_alikes']) or '-'}")
+                     f"{held}{fit}  {', '.join(r['look_alikes']) or '-'}{test}")
+    if any(e.get("file_off") for e in corr.catalogue):
+        lines.append("    off: the file has the effect's [effects] switch off; ranked in a build "
+                     "with it on at its null (--add switches it on)")
+    for e in corr.catalogue:
+        if not e["ranked"]:
+            lines.append(f"    not ranked: {e['name']}: {e['why']}")
     v = corr.verdict
     if v:
         lines.append(f"    * significant: {v['rule']}")

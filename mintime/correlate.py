@@ -36,7 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-from mintime import fit_guess, significance
+from mintime import fit_guess, significance, thresholds, verdict_rules
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
     Segment, independent, merged_score_test, merged_warm, profile_fit, solve_segments
@@ -502,6 +502,7 @@ class Correlation:
     candidates: list = field(default_factory=list)
     verdict: dict = field(default_factory=dict)
     added: dict = field(default_factory=dict)
+    catalogue: list = field(default_factory=list)
 
 
 def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, progress=None,
@@ -541,13 +542,18 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     if options.candidates:
         t1 = time.perf_counter()
         corr.candidates = rank_candidates(parts, problem, options.alpha)
+        thresholds.search(parts, problem, res, corr.candidates, pieces, spec, options.alpha,
+                          Refitter, refit, ipopt)
         t2 = time.perf_counter()
         corr.timings["rank_s"] = t2 - t1
         joint = refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        widen_first(spec, corr.candidates, res, joint)
+        corr.catalogue = verdict_rules.catalogue_status(spec, corr.candidates, options,
+                                                        problem.model)
         if options.add:
             corr.added = add_effect(spec, parts, problem, res, corr.candidates, options.add,
                                     ipopt, joint)
-        corr.verdict = verdict(corr.candidates, res, options.alpha)
+        corr.verdict = verdict(corr.candidates, res, options.alpha, spec)
         if corr.verdict.get("look_alikes") and options.separate:
             corr.verdict["separating"] = separate_look_alikes(spec, corr.candidates,
                                                               corr.verdict, options)
@@ -822,6 +828,7 @@ def refit(refitter: Refitter, base: FitResult, candidate, critical: float, also:
     est.update(stderr=se, ci95=[value - 1.96 * se, value + 1.96 * se])
     change = significance.largest_change(base.segments, res.segments)
     return {"converged": True, **est, "chi2_drop": drop, "chi2_drop_white": drop_white,
+            "acting": verdict_rules.acting(base.segments, res.segments),
             "dispersion": dict(zip((n.removeprefix("meas_") for n in measured), phi.tolist())),
             "largest_change": change,
             "chi2_per_dof_after": res.chi2 / max(res.dof, 1.0), "on_limit": bool(on_limit),
@@ -849,7 +856,8 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     cands = {c.parameter: c for c in in_model(problem.model)}
     refitter = Refitter(parts, problem, ipopt)
     for r in rows[:top]:
-        r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
+        if "refit" not in r and r.get("test") != "profile":     # a profile row has its own
+            r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
     return refitter
 
 
@@ -890,6 +898,24 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
             "changes": {**moved, **changes(spec, name, f["magnitude"])}}
 
 
+def widen_first(spec: VehicleSpec, rows: list[dict], base: FitResult, refitter) -> None:
+    """The first-ranked candidate's refit stopped on a limit of its realistic range: refit it
+    in a widened range too (:func:`mintime.verdict_rules.widened`), kept as ``refit_widened``
+    of its row, so the verdict gives both results instead of passing to the next candidate."""
+    if not rows or refitter is None:
+        return
+    top = rows[0]
+    f = top.get("refit") or {}
+    if not (f.get("converged") and f.get("on_limit")) or top.get("test") == "profile":
+        return
+    from vehicle.candidates import find
+    from vehicle.ranges import range_of
+    r = range_of(top["parameter"])
+    hard = r.hard if r is not None else (-np.inf, np.inf)
+    top["refit_widened"] = verdict_rules.widened(refit, refitter, base, find(top["name"]),
+                                                 top["critical"], top, hard)
+
+
 def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,
                          options: Options) -> dict:
     """The manoeuvre that would tell the verdict's effect from its first look-alike
@@ -918,7 +944,8 @@ def _candidates(problem: FitProblem) -> list:
     return in_model(problem.model)
 
 
-def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
+def verdict(rows: list[dict], base: FitResult, alpha: float, spec: VehicleSpec | None = None
+            ) -> dict:
     """What the refitted candidates say, in words and as figures.
 
     The rule: a candidate explains a significant part of the residual when its refit's chi^2
@@ -930,15 +957,22 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
     (sqrt(2 / dof)): part of the misfit is then something no candidate covers.  Two
     significant candidates are look-alikes on these logs when their refits' chi^2 differ by
     less than the critical value (the first-order ``look_alikes`` of the ranking, parallel
-    signatures, only say where to look).
+    signatures, only say where to look).  A significant candidate must also move the fitted
+    channels towards the data where it acts and is flagged when its magnitude is not credible
+    (:mod:`mintime.verdict_rules`); a first-ranked candidate stopped on its range limit is
+    reported with its refit in a widened range.
     """
     done = [r for r in rows if r.get("refit", {}).get("converged")]
     crit = rows[0]["critical"] if rows else float("nan")
     best = max(done, key=lambda r: r["refit"]["chi2_drop"], default=None)
     stat = [r for r in done if r["refit"]["significant"]]
-    sig = [r for r in stat if r["refit"].get("visible", True)]
-    out = {"rule": f"chi^2 drop > {crit:.2f} (alpha {alpha:g}, Bonferroni over {len(rows)} "
-                   "candidates, each channel weighted by its dispersion) with the magnitude "
+    seen = [r for r in stat if r["refit"].get("visible", True)]
+    sig = [r for r in seen if r["refit"].get("acting", {}).get("toward", True)]
+    away = [r for r in seen if r not in sig]
+    tests = rows[0].get("tests", len(rows)) if rows else 0
+    out = {"rule": f"chi^2 drop > {crit:.2f} (alpha {alpha:g}, Bonferroni over {tests} "
+                   "tests: the candidates, a threshold's profile starts each one, each "
+                   "channel weighted by its dispersion) with the magnitude "
                    "inside its realistic range, moving some fitted channel by at least its "
                    "noise", "false_alarm_rate": alpha, "critical": crit, "effect": None,
            "chi2_per_dof_before": base.chi2_per_dof}
@@ -956,6 +990,12 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
                            f"as much as its noise (largest {ch['value']:.2f} sigma, "
                            f"{ch['channel']}); logs nearer the limit where it acts would show "
                            "it")
+        if away:
+            top = max(away, key=lambda r: r["refit"]["chi2_drop"])
+            out["text"] = (f"no effect is a finding: {top['name']} lowers chi^2 (drop "
+                           f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}) but moves the fitted "
+                           f"channels away from the data where it acts: "
+                           f"{verdict_rules.where_text(top['refit']['acting'])}")
         remainder = base.chi2_per_dof
     else:
         top = max(sig, key=lambda r: r["refit"]["chi2_drop"])
@@ -963,7 +1003,13 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
         out["effect"] = top["name"]
         out["text"] = (f"{top['name']} explains a significant part of the residual: "
                        f"{top['parameter']} = {f['magnitude']:.4g} (95 % {f['ci95'][0]:.4g} .. "
-                       f"{f['ci95'][1]:.4g}), chi^2 drop {f['chi2_drop']:.1f} > {crit:.1f}")
+                       f"{f['ci95'][1]:.4g}), chi^2 drop {f['chi2_drop']:.1f} > {crit:.1f}; "
+                       f"{verdict_rules.where_text(f.get('acting'))}")
+        from vehicle.candidates import find
+        flags = verdict_rules.magnitude_flags(f, find(top["name"]), top["value"])
+        out["flags"] = flags
+        if flags:
+            out["text"] += f" (check the magnitude: {'; '.join(flags)})"
         # Told apart by these logs only if the best fit's chi^2 is below the other's by more
         # than the critical value (a likelihood-ratio test between the two refits).
         alike = [r["name"] for r in sig if r is not top and
@@ -973,6 +1019,17 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
             out["text"] += (f"; but {', '.join(alike)} fit(s) these logs as well (chi^2 within "
                             f"{crit:.1f}): these logs cannot tell them apart")
         remainder = f["chi2_per_dof_after"]
+    wide = rows[0].get("refit_widened") if rows else None
+    if wide and wide.get("converged"):
+        r0 = rows[0]
+        out["widened"] = {"name": r0["name"], "range": wide["range"],
+                          "magnitude": wide["magnitude"], "chi2_drop": wide["chi2_drop"]}
+        out["text"] = (f"{r0['name']} ranks first but its refit stops on the limit of its "
+                       f"realistic range ({r0['refit']['magnitude']:.4g}, chi^2 drop "
+                       f"{r0['refit']['chi2_drop']:.1f}); in a range widened to "
+                       f"{wide['range'][0]:.4g} .. {wide['range'][1]:.4g} it fits "
+                       f"{wide['magnitude']:.4g} (chi^2 drop {wide['chi2_drop']:.1f}): the "
+                       "effect is larger than a real car's range allows; " + out["text"])
     dof = max(base.dof, 1.0)
     out["chi2_per_dof_after"] = remainder
     out["unexplained"] = bool(remainder > 1.0 + 3.0 * np.sqrt(2.0 / dof))

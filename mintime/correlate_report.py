@@ -78,6 +78,7 @@ def summary(corr: Correlation, spec) -> dict:
         "failing_stretches": corr.stretches, "envelope": corr.envelope,
         "findings": corr.findings,
         "candidates": corr.candidates,
+        "catalogue": corr.catalogue or None,
         "verdict": corr.verdict or None,
         "added": corr.added or None,
         "settings": {"mesh_rate_hz": o.mesh_rate, "min_speed_m_s": o.min_speed,

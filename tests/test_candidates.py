@@ -168,6 +168,10 @@ def test_null_is_the_base_model(spec, base, shared, relaxed, c):
     base model exactly, and the lag's derivative is checked in :func:`test_relaxation_lag`.
     """
     model = relaxed if c.own_build else shared
+    if c.parameter not in base.names("parameters") and c.needs:
+        # a structure the ordinary build holds only as the switch (camber: 1 is no parameter):
+        # its null is the ordinary build with that switch off
+        base = build_vehicle(spec.with_values(**{n: False for n in c.needs}))
     values = _point([base, model])
     null = _at(c, spec)
     assert _compare(base, null, model, null, values) < TOL
@@ -191,14 +195,18 @@ def test_candidate_build_is_the_file(base, shared):
                          ids=["aero-off", "compliance", "power_limit-off", "kinematics",
                               "all-off"])
 def test_candidate_build_of_other_files(spec, changes):
-    """As above for other switch settings (1e-10); with power_limit off the power-limit
-    candidate is not in the model, with kinematics on the camber gains are not."""
+    """As above for other switch settings (1e-10); every switch's candidates are in the model
+    whatever the file switches on (power limit, camber), the camber gains not with kinematics
+    on.  With power_limit off the build holds the limit at 1 MW, "no limit": the smooth
+    minimum then takes under 0.001 N m off the motor torque (vehicle.powertrain.NO_LIMIT), so
+    the tolerance there is 1e-5 of the largest residual entry (measured 4e-7)."""
     car = spec.with_values(**changes)
     ordinary, cand = build_vehicle(car), build_candidate_model(car)
-    assert _compare(ordinary, {}, cand, {}, _point([ordinary, cand])) < TOL
+    tol = TOL if car["power_limit"] else 1e-5
+    assert _compare(ordinary, {}, cand, {}, _point([ordinary, cand])) < tol
     names = {c.name for c in cd.in_model(cand)}
-    assert ("power_limit" in names) == car["power_limit"]
-    assert ("camber_gain_front" in names) == (not car["kinematics"] and car["camber"])
+    assert {"power_limit", "camber", "downforce", "link_compliance"} <= names
+    assert ("camber_gain_front" in names) == (not car["kinematics"])
     if not car["aero"]:
         assert cand.meta["candidates"]["downforce"] == cand.meta["candidates"]["drag"] == 0.0
 

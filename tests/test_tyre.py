@@ -773,3 +773,31 @@ def test_tyre_warnings_follow_a_changed_tyre_file(tmp_path):
     assert re.match(r"tyre file '.*broken\.tir' line 134: PDY1 = 2\.4 is outside the usual range "
                     r"1 \.\. 2\.2", other.warnings[0])
     assert other.with_values(tyre_file=str(SHIPPED)).warnings == []
+
+
+def test_load_sensitivity_scales_the_file_and_moves_a_zero_from_the_reference(tyres):
+    """The load-sensitivity scaling lambda: on the shipped file (PDY2 = -0.15) mu(F_z) is
+    PDY1 + lambda PDY2 dfz (closed form of 4.E23, 1e-12); on the same tyre with PDX2 = PDY2 = 0
+    it moves the slope from the reference -0.15, so lambda = 1 + 0.16 / 0.15 gives exactly the
+    tyre whose PD2 is -0.16 (the hidden car of a load-sensitivity proof on a flat file) and
+    lambda = 1 the flat file itself."""
+    from vehicle.tyre import LOAD_FALL_REFERENCE
+    mf = tyres[SHIPPED]
+    f_z = np.array([350.0, 700.0, 1400.0])
+    dfz = (f_z - 700.0) / 700.0
+    for lam in (0.0, 1.0, 2.0):
+        assert mf.peak_friction(f_z, "y", lambda_load_sensitivity=lam) == \
+            pytest.approx(1.60 + lam * -0.15 * dfz, rel=1e-12)
+    flat = MagicFormula(read_tir(SHIPPED, overrides={"PDX2": 0.0, "PDY2": 0.0}))
+    true = MagicFormula(read_tir(SHIPPED, overrides={"PDX2": -0.16, "PDY2": -0.16}))
+    lam = 1.0 + -0.16 / LOAD_FALL_REFERENCE
+    for d in ("x", "y"):
+        assert flat.peak_friction(f_z, d) == pytest.approx(1.60, rel=1e-12)
+        assert flat.peak_friction(f_z, d, lambda_load_sensitivity=lam) == \
+            pytest.approx(true.peak_friction(f_z, d), rel=1e-12)
+    fn_flat, fn_true = flat.function("left", True), true.function("left", True)
+    for alpha in np.radians([1.0, 5.0, 12.0]):
+        got = fn_flat(0.05, alpha, 0.0, 1400.0, 1.0, 1.0, lam)
+        want = fn_true(0.05, alpha, 0.0, 1400.0, 1.0, 1.0, 1.0)
+        for g, w in zip(got, want):
+            assert float(g) == pytest.approx(float(w), rel=1e-9, abs=1e-9)

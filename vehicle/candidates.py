@@ -19,10 +19,15 @@ Two kinds:
 
 * ``missing`` (``null`` is a number): the user's file may lack the effect (its value at ``null``
   or its ``[effects]`` switch off); the fit finds it as a deviation from the null value.
-* ``wrong`` (``null`` is None): the effect has no absent value (brake balance, the electrical
-  power limit -- a limit at "infinity" is not a number the model can hold exactly, so the limit
-  stays a structural switch, ``[effects] power_limit``); the fit finds it as a deviation from
-  the file's value.
+* ``wrong`` (``null`` is None): the effect has no absent value (brake balance); the fit finds
+  it as a deviation from the file's value.
+
+A *threshold* candidate (``threshold`` given: the electrical power limit) acts only where an
+operating quantity passes its magnitude; at a magnitude beyond every operating point (its null:
+"no limit") the derivative of chi^2 is zero, so the score test cannot see it however large the
+effect.  ``threshold`` maps a log's channels to that quantity, from which
+:mod:`mintime.thresholds` takes the values of a non-local test (a profile of chi^2 over the
+threshold at the logged percentiles).
 
 Both are found the same way, as a deviation from the value the candidate build holds
 (:func:`candidate_spec`).  ``needs`` names the ``[effects]`` switches whose structure the
@@ -38,7 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 from mintime.errors import InputError, ModelError
 from ocp.model import Model
@@ -95,6 +100,10 @@ class Candidate:
     exact_null : bool
         False if the null value cannot be built exactly (a relaxation length of 0 in the state
         form); the candidate build then holds ``lo``, the nearest value that is well posed.
+    threshold : callable, optional
+        For a threshold effect: ``threshold(channels, spec)`` -> the operating quantity the
+        magnitude limits (the candidate's unit), along a log of those channels (name -> array),
+        or None if the log lacks a channel it needs.
     shown_by : tuple of (str, dict)
         Manoeuvres whose logs show the effect: ``(name, options)`` of :mod:`mintime.synth`
         (the presets below).  With the effect hidden at :func:`hidden_value` in SYNTHETIC logs
@@ -115,6 +124,8 @@ class Candidate:
     exact_null: bool = True
     shown_by: tuple[tuple[str, dict[str, float]], ...] = field(default=(), hash=False,
                                                               compare=False)
+    threshold: Callable[[dict, VehicleSpec], Any] | None = field(default=None, hash=False,
+                                                                 compare=False)
 
     @property
     def kind(self) -> str:
@@ -291,9 +302,10 @@ def hidden_value(spec: VehicleSpec, candidate: Candidate) -> float:
 
 
 def in_model(model: Model, effects: Sequence[ModuleType] | None = None) -> list[Candidate]:
-    """The candidates whose parameter ``model`` has (a candidate whose structure the file
-    lacks is not there: the power limit with ``[effects] power_limit = false``, the camber
-    gains with ``kinematics`` on)."""
+    """The candidates whose parameter ``model`` has (an ordinary build of a file that lacks a
+    candidate's structure does not have it; the candidate build switches every need on, so
+    only ``own_build`` candidates not asked for and the camber gains with ``kinematics`` on --
+    camber from the hardpoints -- are not there)."""
     present = set(model.names("parameters"))
     return [c for c in catalogue(effects) if c.parameter in present]
 

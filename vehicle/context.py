@@ -243,11 +243,12 @@ class Context:
         self.wheel_torque: dict[str, list] = {w: [] for w in WHEELS}
         self.wheel_inertia: dict[str, Any] = {}
 
-    def p(self, name: str) -> ca.SX:
-        """The CasADi parameter ``name`` (declared on first use with the file's value)."""
+    def p(self, name: str, scale: float | None = None) -> ca.SX:
+        """The CasADi parameter ``name`` (declared on first use with the file's value, scaled
+        by ``scale`` or by that value)."""
         if name not in self._p:
             value = float(self.values[name])
-            self._p[name] = self.b.parameter(name, self._units.get(name, "-"), value)
+            self._p[name] = self.b.parameter(name, self._units.get(name, "-"), value, scale)
         return self._p[name]
 
     def magnitude(self, name: str, identity: float) -> ca.SX | None:

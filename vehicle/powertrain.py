@@ -16,12 +16,27 @@ two driven wheels (ch.15).  Differentials:
 
 from __future__ import annotations
 
+import numpy as np
+
 from vehicle.candidates import ACCELERATION, Candidate
 from vehicle.context import Context, smooth_min
 from vehicle.parameters import Param
 
 NAME = "powertrain"
 _POS = dict(lo=0.0, lo_open=True)
+FS_LIMIT = 80e3      # W: the FS rules' limit (EV.3.3), the power limit's scale in a fit
+NO_LIMIT = 1e6       # W: the power limit's null, "no limit" (the vehicle file's largest value)
+def logged_power(channels: dict, spec) -> np.ndarray | None:
+    """The electrical power drawn along a log [W], as the model's ``p_electric``:
+    ``t_motor omega_motor / eta_motor`` with ``omega_motor = G (omega_rl + omega_rr) / 2``,
+    from the logged ``motor_torque`` and rear wheel speeds (None if the log lacks one)."""
+    need = ("motor_torque", "wheel_speed_rl", "wheel_speed_rr")
+    if any(c not in channels for c in need):
+        return None
+    w_m = spec["gear_ratio"] * (channels["wheel_speed_rl"] + channels["wheel_speed_rr"]) / 2
+    return channels["motor_torque"] * w_m / spec["motor_efficiency"]
+
+
 PARAMS = [
     Param("powertrain", "motor_torque_max", "N m", "peak motor torque", **_POS),
     Param("powertrain", "motor_power_max", "W", "peak mechanical power of the motor", **_POS),
@@ -43,12 +58,14 @@ CANDIDATES = [
               doc="motor rotor inertia referred to the rear wheels, I_motor G^2 shared by the "
                   "two (course notes ch.15); 0 adds exactly zero inertia",
               shown_by=(ACCELERATION,)),
-    Candidate("power_limit", "electric_power_limit", null=None, lo=20e3, hi=120e3,
-              realistic=70e3, unit="W",
-              doc="electrical power limit at the accumulator (FS rules: 80 kW); 'no limit' is "
-                  "no number the smooth minimum holds exactly, so the limit stays a structural "
-                  "switch ([effects] power_limit) and the candidate is found as a deviation "
-                  "from the file's value ('wrong'); with the switch off it is not in the model",
+    Candidate("power_limit", "electric_power_limit", null=NO_LIMIT, lo=20e3, hi=120e3,
+              realistic=70e3, unit="W", needs=("power_limit",), threshold=logged_power,
+              doc="electrical power limit at the accumulator (FS rules EV.3.3: 80 kW), "
+                  "T <= P eta / omega_motor; a file with [effects] power_limit off is ranked in "
+                  "a build with the limit at 1 MW (NO_LIMIT, 12 x an FS car's power: the "
+                  "smooth minimum's torque there differs from the unlimited one by under "
+                  "0.001 N m, 1/1000 of a torque sensor's noise); a threshold effect, tested "
+                  "by a profile over the logged electrical power (mintime.thresholds)",
               shown_by=(ACCELERATION,)),
 ]
 READS = ("omega_rl", "omega_rr", "throttle")
@@ -63,7 +80,8 @@ def apply(ctx: Context) -> None:
     w_m = ctx.put("omega_motor", gear * (w_rl + w_rr) / 2, "rad/s", "motor speed")
     t_avail = smooth_min(p("motor_torque_max"), p("motor_power_max") / (w_m + 1.0), 2.0)
     if ctx.on("power_limit"):
-        t_lim = p("electric_power_limit") * p("motor_efficiency") / (w_m + 1.0)
+        limit = ctx.p("electric_power_limit", scale=FS_LIMIT)
+        t_lim = limit * p("motor_efficiency") / (w_m + 1.0)
         t_avail = smooth_min(t_avail, t_lim, 2.0)
     t_m = ctx.put("t_motor", ctx.get("throttle") * t_avail, "N m", "motor torque")
     ctx.put("p_electric", t_m * w_m / p("motor_efficiency"), "W", "electrical power drawn")

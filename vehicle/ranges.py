@@ -131,6 +131,7 @@ RANGES: dict[str, Range] = {
                              "tilts the wheel 11 deg in 40 mm bump"),
         "toe": Range((-0.1, 0.1), (-0.03, 0.03), "[figs] -0.2 .. +0.5 deg"),
     }),
+    "camber_scale": Range((0.0, 2.0), (0.5, 1.5), "[chosen] candidate, null 0: 1 the file"),
     "ic_angle_rear_drive": Range((-0.7, 0.7), (-0.3, 0.3), "[phys] as ic_angle_rear"),
     "unsprung_cg_height": Range((0.05, 0.6), (0.15, 0.3), "[Pacejka] about the wheel centre"),
     # compliance

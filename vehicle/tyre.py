@@ -11,7 +11,9 @@ Two versions of the Magic Formula are read:
 
 Beyond the file's scaling factors, a *load-sensitivity scaling* multiplies PDX2 and PDY2, the
 fall-off of the peak friction with load in (4.E13) and (4.E23) (a candidate effect of
-``vehicle.tyres``; 1 is the file's tyre).
+``vehicle.tyres``; 1 is the file's tyre).  Where the file holds PDX2 or PDY2 at 0 (a tyre
+fitted without load sensitivity) the scaling moves it from a reference slope instead,
+``PD2 = (lambda - 1) LOAD_FALL_REFERENCE``, so that the effect can be found on such a file.
 
 The steady-state forces F_x, F_y and the self-aligning moment M_z are computed (no overturning
 or rolling-resistance moment, no relaxation); see :meth:`MagicFormula.aligning_moment` for the
@@ -76,6 +78,8 @@ FZ_SMOOTH = 10.0    # [N] width of the softplus that clamps the load
 SMOOTH_EPS = 1e-3   # [-] / [rad] width of the smooth sign / abs
 EPS_DIV = 1e-6      # guard of the divisions B = K / (C D + ε), S_Hy = ... / (K_yα + ε)
 EPS_EQ = 1e-6       # [rad] smoothing of the equivalent slip angles α_t,eq, α_r,eq (4.E77-78)
+LOAD_FALL_REFERENCE = -0.15  # [-] PDX2, PDY2 a zero-valued file is scaled from: the shipped
+#   fs_10in.tir's -0.15 (peak friction 9 % lower at twice FNOMIN), typical of FS tyres
 
 Num = Union[float, np.ndarray, ca.SX, ca.MX, ca.DM]
 
@@ -735,12 +739,25 @@ class MagicFormula:
         """``denominator + ε·sign`` with the sign of the nominal (file) denominator."""
         return denominator + EPS_DIV * (1.0 if nominal_sign >= 0 else -1.0)
 
+    def _load_fall(self, key: str, lam_ls: Num) -> Num:
+        """PDX2 or PDY2 under the load-sensitivity scaling ``lam_ls``:
+        ``PD2 + (lam_ls - 1) PD2_ref``, with ``PD2_ref`` the file's own value, or
+        :data:`LOAD_FALL_REFERENCE` where the file holds 0 (a tyre fitted without load
+        sensitivity).  So ``lam_ls = 1`` is the file exactly, a file value other than 0 is
+        scaled by ``lam_ls`` (``PD2 lam_ls``), and a zero is not a value the scaling cannot
+        move."""
+        value = self._p(key)
+        if isinstance(lam_ls, (int, float)) and lam_ls == 1.0:
+            return value
+        ref = value if abs(value) >= 1e-6 else LOAD_FALL_REFERENCE
+        return value + (lam_ls - 1.0) * ref
+
     # ------------------------------------------------------------------ pure longitudinal
     def _mu_x(self, dfz: Num, g_x: Num, lam_mux: Num, lam_ls: Num = 1.0) -> Num:
         """Longitudinal friction coefficient μ_x (4.E13); ``lam_ls`` scales PDX2 (the fall-off
         of friction with load)."""
         dpi = self._dpi
-        return ((self._p("PDX1") + self._p("PDX2") * lam_ls * dfz)
+        return ((self._p("PDX1") + self._load_fall("PDX2", lam_ls) * dfz)
                 * (1 + self._p("PPX3") * dpi + self._p("PPX4") * dpi ** 2)
                 * (1 - self._p("PDX3") * g_x ** 2) * lam_mux)
 
@@ -767,7 +784,7 @@ class MagicFormula:
     def _mu_y(self, dfz: Num, g_y: Num, lam_muy: Num, lam_ls: Num = 1.0) -> Num:
         """Lateral friction coefficient μ_y (4.E23); ``lam_ls`` scales PDY2."""
         dpi = self._dpi
-        return ((self._p("PDY1") + self._p("PDY2") * lam_ls * dfz)
+        return ((self._p("PDY1") + self._load_fall("PDY2", lam_ls) * dfz)
                 * (1 + self._p("PPY3") * dpi + self._p("PPY4") * dpi ** 2)
                 * (1 - self._p("PDY3") * g_y ** 2) * lam_muy)
 

@@ -73,7 +73,8 @@ CANDIDATES = [
               realistic=2.0, unit="-",
               doc="scaling of the Magic Formula's fall-off of peak friction with load, PDX2 and "
                   "PDY2 in mu = (PD1 + PD2 dfz) ... (Pacejka 2012 eqs. 4.E13, 4.E23); 1 is the "
-                  "file's tyre exactly", shown_by=(STEADY_CIRCLE,)),
+                  "file's tyre exactly; a file holding PD2 = 0 is moved from the reference "
+                  "slope -0.15 (vehicle.tyre.LOAD_FALL_REFERENCE), PD2 = -0.15 (lambda - 1)", shown_by=(STEADY_CIRCLE,)),
     Candidate("friction_x", "lambda_mu_x", null=1.0, lo=0.3, hi=1.5, realistic=0.85,
               unit="-", doc="road friction scaling of the longitudinal peak friction, on top "
                             "of the file's LMUX (Pacejka 2012 §4.3.2, lambda_mu_x); 1 is the "
