@@ -8,13 +8,17 @@ logs is the same for every candidate: the minimum-time acceleration run and four
 manoeuvres (a coast-down, a straight-line stop, a step steer, a steady circle).  A candidate
 the set does not excite ranks low: that is a finding about the logs, not about the ranking.
 A candidate that adds states (tyre relaxation) is ranked in its own build (``--own``).
+With ``--switched-off`` the file is the default car with the candidate's ``[effects]`` switches
+off (aero, compliance, power limit, camber: the effect absent from the file's structure, ranked
+in a build with it on at its null) and only the candidates that need a switch are run.
 With ``--shown`` each candidate gets instead the short logs of the manoeuvres it declares in
 ``shown_by`` and only its top candidate refitted (the design of ``tests/test_hidden_effects.py``,
 seconds per candidate).
 
 Usage::
 
-    python bench/hidden_effects.py [--only drag,downforce] [--shown] [--out hidden_effects.json]
+    python bench/hidden_effects.py [--only drag,downforce] [--shown] [--switched-off]
+                                   [--out hidden_effects.json]
 
 It runs one correlation per candidate (several minutes each on 2 cores; with ``--shown``
 5-40 s).
@@ -52,10 +56,13 @@ def make_logs(spec, overrides: dict, seed: int, folder: Path, runs=LOGS) -> list
     return out
 
 
-def one(spec, cand, seed: int, shown: bool = False) -> dict:
+def one(spec, cand, seed: int, shown: bool = False, off: bool = False) -> dict:
     """Hide ``cand`` at :func:`hidden_value`, correlate, refit the top candidates; on the
     shared log set, or with ``shown`` on the candidate's own ``shown_by`` logs (as the CI test
-    ``tests/test_hidden_effects.py`` does)."""
+    ``tests/test_hidden_effects.py`` does); with ``off`` the file has the candidate's
+    switches off."""
+    if off:
+        spec = spec.with_values(**{n: False for n in cand.needs})
     truth = hidden_value(spec, cand)
     hidden = changes(spec, cand, truth)             # with its needs switched on
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,7 +75,8 @@ def one(spec, cand, seed: int, shown: bool = False) -> dict:
     names = [r["name"] for r in c.candidates]
     row = next(r for r in c.candidates if r["name"] == cand.name)
     fit = row.get("refit") or {}
-    return {"candidate": cand.name, "parameter": cand.parameter, "file_value": row["value"],
+    return {"candidate": cand.name, "parameter": cand.parameter,
+            "file_value": "off" if off else row["value"],
             "hidden": truth, "rank": names.index(cand.name) + 1,
             "magnitude": fit.get("magnitude"), "ci95": fit.get("ci95"),
             "significant": fit.get("significant"),
@@ -86,7 +94,8 @@ def table(rows: list[dict]) -> str:
         found = "-" if r["magnitude"] is None else \
             f"{r['magnitude']:.4g} ({r['ci95'][0]:.4g} .. {r['ci95'][1]:.4g})"
         after = "-" if r["chi2_per_dof_after"] is None else f"{r['chi2_per_dof_after']:.3f}"
-        lines.append(f"| {r['candidate']} | `{r['parameter']}` | {r['file_value']:.4g} | "
+        held = r["file_value"] if isinstance(r["file_value"], str) else f"{r['file_value']:.4g}"
+        lines.append(f"| {r['candidate']} | `{r['parameter']}` | {held} | "
                      f"{r['hidden']:.4g} | {r['rank']} | {found} | "
                      f"{r['chi2_per_dof_before']:.3f} | {after} |")
     return "\n".join(lines)
@@ -99,15 +108,19 @@ def main(argv=None) -> int:
     ap.add_argument("--shown", action="store_true",
                     help="each candidate on its own shown_by logs (the CI test's design) instead "
                          "of the shared five")
+    ap.add_argument("--switched-off", action="store_true",
+                    help="the file with each candidate's [effects] switches off (only the "
+                         "candidates that need one)")
     ap.add_argument("--out", type=Path, default=Path("hidden_effects.json"))
     a = ap.parse_args(argv)
     spec = vm.load(None)
     only = {n for n in a.only.split(",") if n}
-    cands = [c for c in catalogue() if not only or c.name in only]
+    cands = [c for c in catalogue() if (not only or c.name in only)
+             and (c.needs or not a.switched_off) and not (a.switched_off and c.own_build)]
     rows = []
     for c in cands:
         print(f"{c.name} ...", file=sys.stderr, flush=True)
-        rows.append(one(spec, c, a.seed, a.shown))
+        rows.append(one(spec, c, a.seed, a.shown, a.switched_off))
         a.out.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     print(table(rows))
     print(f"\n{synth.NOTE}; noise {synth.NOISE}", file=sys.stderr)
