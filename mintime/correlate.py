@@ -858,6 +858,14 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     for r in rows[:top]:
         if "refit" not in r and r.get("test") != "profile":     # a profile row has its own
             r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
+    # The best refit's look-alikes by signature are refitted too, wherever they rank: the
+    # verdict judges look-alikes from refits (two effects that explain the logs alike).
+    done = [r for r in rows[:top] if (r.get("refit") or {}).get("converged")]
+    best = max(done, key=lambda r: r["refit"]["chi2_drop"], default=None)
+    for r in rows[top:]:
+        if best is not None and r["name"] in best["look_alikes"] and "refit" not in r \
+                and r.get("test") != "profile":
+            r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
     return refitter
 
 
