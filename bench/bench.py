@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mintime.run import DEFAULT_INTERVALS, run
+from mintime.events.run import DEFAULT_INTERVALS, run
 from tracks.events import get_event
 from vehicle.model import load
 

@@ -6,12 +6,12 @@ Usage::
                                     [--hidden KEY=VALUE ...] [--out FILE]
 
 The logs are synthetic: the default car's minimum-time skid-pad run replayed by the
-time-domain model (:func:`mintime.synth.model_run`, made once; the car of ``--hidden``
+time-domain model (:func:`mintime.fit.synth.model_run`, made once; the car of ``--hidden``
 values if given, e.g. ``--hidden cla=2.2`` as the shipped example logs), with sensor noise
-and offsets from fixed seeds (:func:`mintime.synth.add_sensor_errors`). Every log is written
-with :func:`mintime.logs.write_log` to a temporary directory and read back with
-:func:`mintime.logs.read_log`, as ``mintime correlate`` reads a file. Each case is then
-fitted against the default car with the default :class:`mintime.correlate.Options`:
+and offsets from fixed seeds (:func:`mintime.fit.synth.add_sensor_errors`). Every log is written
+with :func:`mintime.logs.read.write_log` to a temporary directory and read back with
+:func:`mintime.logs.read.read_log`, as ``mintime correlate`` reads a file. Each case is then
+fitted against the default car with the default :class:`mintime.fit.correlate.Options`:
 
 - ``one log``: the skid-pad log at 100 Hz (21.5 s: entry, four laps, exit);
 - ``six logs``: six skid-pad logs with their own seeds and sensor offsets fitted together
@@ -46,9 +46,9 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from mintime import synth
-from mintime.correlate import Correlation, Options, correlate
-from mintime.logs import Log, read_log, write_log
+from mintime.fit import synth
+from mintime.fit.correlate import Correlation, Options, correlate
+from mintime.logs.read import Log, read_log, write_log
 from vehicle.model import load
 from vehicle.parameters import VehicleSpec
 
@@ -93,7 +93,7 @@ def make_log(run: dict, seed: int, offsets: dict[str, float], name: str,
     Parameters
     ----------
     run : dict
-        A noise-free model run (:func:`mintime.synth.model_run`).
+        A noise-free model run (:func:`mintime.fit.synth.model_run`).
     seed : int
         Seed of the sensor noise.
     offsets : dict
@@ -106,7 +106,7 @@ def make_log(run: dict, seed: int, offsets: dict[str, float], name: str,
     Returns
     -------
     Log
-        The log as :func:`mintime.logs.read_log` reads it (one piece).
+        The log as :func:`mintime.logs.read.read_log` reads it (one piece).
     """
     ch = synth.add_sensor_errors(run, np.random.default_rng(seed), True, offsets)
     path = directory / f"{name}.csv"

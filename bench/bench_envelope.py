@@ -1,4 +1,4 @@
-"""Time ``mintime envelope`` (the GG-V envelope of mintime/envelope.py): median of runs.
+"""Time ``mintime envelope`` (the GG-V envelope of mintime/studies/envelope.py): median of runs.
 
 For the default car at the command's defaults (speeds 10:30:5, 24 directions: 120 points) it
 reports the NLP build time, the solve time of all points (wall and CPU of this process), the
@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from mintime.envelope import EnvelopeSolver
+from mintime.studies.envelope import EnvelopeSolver
 from vehicle.model import load
 
 

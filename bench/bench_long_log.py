@@ -1,6 +1,6 @@
 """A log longer than a lap fitted in one problem (issue 7): a SYNTHETIC steady-circle log of the
-default car (``mintime.synth``, speed ramped until the car can no longer hold 15 m; ~75 s at
-100 Hz, noise of ``mintime.synth.NOISE``), correlated at the default mesh (25 Hz nodes,
+default car (``mintime.fit.synth``, speed ramped until the car can no longer hold 15 m; ~75 s at
+100 Hz, noise of ``mintime.fit.synth.NOISE``), correlated at the default mesh (25 Hz nodes,
 Radau degree 3) and again with degree 4, which shows the fit is mesh-converged: chi^2 per
 degree of freedom and the sensor offsets change by less than a tenth of their standard errors.
 
@@ -19,8 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from mintime import correlate as cor
-from mintime import logs, synth
+from mintime.fit import correlate as cor
+from mintime.logs import read as logs
+from mintime.fit import synth
 from vehicle import model as vm
 
 

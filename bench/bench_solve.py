@@ -54,7 +54,7 @@ def inertia_corrections(log: Path) -> tuple[int, int]:
 def child(case: str) -> None:
     """Solve ``case`` once at its default mesh and print the figures as JSON."""
     t0 = time.perf_counter()
-    from mintime.run import run
+    from mintime.events.run import run
     from tracks.events import get_event
     from vehicle.model import load
     name, compliant = CASES[case]
@@ -65,7 +65,7 @@ def child(case: str) -> None:
     from mintime.errors import SolveError
     try:
         if compliant:
-            from mintime.compare import solve_both
+            from mintime.events.compare import solve_both
             r = solve_both(get_event(name), spec, **options)["compliant"]
         else:
             r = run(get_event(name), spec, **options)

@@ -5,7 +5,7 @@
    neighbour's primal and dual values) against cold solves of the same cases on the same
    built problem from the point-mass guess, each pair solved one after the other (so that
    both see the same load), and against separate ``mintime solve`` runs
-   (``mintime.run.run``: build and solve); then the sweep itself (files, table).  Target:
+   (``mintime.events.run.run``: build and solve); then the sweep itself (files, table).  Target:
    warm <= 40 % of cold.
 2. The whole sweep's wall time with 1 worker (in this process) and with 2 (forked worker
    processes, the default, or with ``--pool local`` a Dask LocalCluster, its start included),
@@ -46,10 +46,10 @@ from pathlib import Path
 
 import numpy as np
 
-from mintime import sweep_worker
-from mintime.run import run
-from mintime.sweep import sweep
-from mintime.sweep_store import Store
+from mintime.studies import sweep_worker
+from mintime.events.run import run
+from mintime.studies.sweep import sweep
+from mintime.studies.sweep_store import Store
 from tracks.events import get_event
 from vehicle.model import load
 
@@ -102,8 +102,8 @@ def warm_vs_cold(values: list[float], intervals: int, tmp: Path, cold_count: int
 
 
 def _case_objects(values: list[float], intervals: int):
-    from mintime.sweep import _base
-    from mintime.sweep_case import Axis, make_cases
+    from mintime.studies.sweep import _base
+    from mintime.studies.sweep_case import Axis, make_cases
     spec, event = load(None), get_event("skidpad")
     base = _base("skidpad", event, Path(spec.path), spec, False, intervals, 1.0)
     return make_cases([Axis("arb_front", tuple(values))], base)

@@ -1,7 +1,7 @@
 """Wall time of ``mintime synth`` for the driven manoeuvres (no OCP) at their default options.
 
 For each of ``steady_circle``, ``coastdown``, ``step_steer`` and ``braking``: the median over
-``--repeat`` runs of the wall time of :func:`mintime.synth.synth` (model build, the driver
+``--repeat`` runs of the wall time of :func:`mintime.fit.synth.synth` (model build, the driver
 and IDAS over the whole run, noise), the simulated duration, the wall time per simulated
 second, why the run ended, the speed range, the peak |a_y| and the share of samples above
 5 m/s (the fit of ``mintime correlate`` uses only those above ``--min-speed``).
@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from mintime import synth
+from mintime.fit import synth
 from vehicle.context import G
 from vehicle.model import load
 

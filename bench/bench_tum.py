@@ -105,7 +105,7 @@ def run_mintime(track_csv: Path, spacing: float) -> dict:
     code = f"""
 import json, time
 t0 = time.perf_counter()
-from mintime.run import run
+from mintime.events.run import run
 from tracks.events import get_event
 from vehicle.model import load
 ev = get_event({str(track_csv)!r})

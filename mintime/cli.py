@@ -2,7 +2,7 @@
 
 ``mintime solve EVENT [--vehicle FILE] [--intervals N] [--out DIR] [--quiet] [--compliant]
 [--untimed-weight W]`` solves one event (``skidpad``, ``acceleration`` or a track file) for one
-car, prints a summary table and writes the results (see :mod:`mintime.report`); ``compare``
+car, prints a summary table and writes the results (see :mod:`mintime.events.report`); ``compare``
 solves rigid and compliant, ``simulate`` integrates the model with given driver inputs.  Every
 error the user can fix is one line ``mintime: error: <message>`` on stderr and an exit code (2
 bad input, 3 no convergence), never a traceback.
@@ -19,10 +19,11 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Sequence, TextIO
 
-from mintime import __version__, report
-from mintime import run as runner
+from mintime import __version__
+from mintime.events import report
+from mintime.events import run as runner
 from mintime.errors import InputError, MintimeError, SolveError
-from mintime.run import RunResult
+from mintime.events.run import RunResult
 from ocp.solve import FALLBACK_NAME
 from tracks.events import get_event
 from vehicle import model as vehicle_model
@@ -33,9 +34,9 @@ INTERVALS_MIN, INTERVALS_MAX = 10, 5000
 # Commands that live in their own module: name -> module exposing ``add_command(sub)`` (adds its
 # subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
 COMMANDS: dict[str, str] = {
-    "sensitivities": "mintime.sensitivities",
-    "sweep": "mintime.sweep",
-    "envelope": "mintime.envelope",
+    "sensitivities": "mintime.studies.sensitivities",
+    "sweep": "mintime.studies.sweep",
+    "envelope": "mintime.studies.envelope",
 }
 LABEL_WIDTH = 38  # column where the values start
 
@@ -217,8 +218,8 @@ def _add_correlate(sub) -> None:
 
 
 def _add_synth(sub) -> None:
-    from mintime.manoeuvres import PARAMS
-    from mintime.synth import EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS
+    from mintime.events.manoeuvres import PARAMS
+    from mintime.fit.synth import EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS
 
     opts = "; ".join(f"{m}: " + ", ".join(f"{k} {o.default:g} {o.unit}" for k, o in t.items())
                      for m, t in PARAMS.items())
@@ -241,7 +242,7 @@ def _add_synth(sub) -> None:
     syn.add_argument("--offset", metavar="CH=VALUE", action="append", default=[],
                      help="constant sensor offset [SI], e.g. --offset ay=0.3")
     syn.add_argument("--noise", choices=("default", "none"), default="default",
-                     help="sensor noise (default: the figures in mintime/synth.py)")
+                     help="sensor noise (default: the figures in mintime/fit/synth.py)")
     syn.add_argument("--pedals", choices=PEDALS, default="noisy",
                      help="how the throttle and brake pedal force are logged: noisy (default: "
                           "with the sensor noise), clean (no noise, released exactly 0, full "
@@ -344,7 +345,7 @@ def print_warnings(spec, stderr: TextIO) -> None:
 
 
 def _change_cell(change: dict) -> str:
-    """The 'change' column: in %, or in g where :func:`mintime.report.change` gives no %."""
+    """The 'change' column: in %, or in g where :func:`mintime.events.report.change` gives no %."""
     pct = change["change_pct"]
     return f"{pct:>+9.2f}%" if pct is not None else f"{change['change']:>+8.3f} g"
 
@@ -372,7 +373,7 @@ def format_comparison(info: dict) -> str:
 
 def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime compare``: rigid and compliant, the table, optionally the files."""
-    from mintime import compare
+    from mintime.events import compare
 
     event = get_event(args.event)
     spec = vehicle_model.load(args.vehicle)
@@ -390,7 +391,7 @@ def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int
 
 def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     """``mintime simulate``: the skid-pad with given driver inputs, rigid and compliant."""
-    from mintime import simulate as sim
+    from mintime.events import simulate as sim
 
     event = get_event(args.event)
     if event.name != "skidpad":
@@ -444,7 +445,7 @@ def format_simulation(name: str, results: dict) -> str:
 
 def format_correlation(corr, spec, out_dir: Path | None) -> str:
     """The table printed by ``mintime correlate``."""
-    from mintime.correlate_report import SYNTHETIC_NOTE, synthetic
+    from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
 
     fit = corr.fit
     dur = sum(log.t[-1] - log.t[0] for log in corr.logs)
@@ -541,15 +542,15 @@ def format_added(corr) -> list[str]:
 
 def corr_unit(channel: str) -> str:
     """SI unit of a fitted log channel."""
-    from mintime.correlate import BY_CHANNEL
+    from mintime.fit.correlate import BY_CHANNEL
     return BY_CHANNEL[channel].unit
 
 
 def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime correlate``: read the logs, fit, print, write."""
-    from mintime import correlate as cor
-    from mintime import correlate_report
-    from mintime.logs import read_channel_map, read_log
+    from mintime.fit import correlate as cor
+    from mintime.fit import correlate_report
+    from mintime.logs.read import read_channel_map, read_log
 
     spec = vehicle_model.load(args.vehicle)
     sigma = {k: v for k, v in synth_assign(args.sigma, "--sigma").items()}
@@ -567,7 +568,7 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     options.check()
     options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"
-    from mintime.report import check_out_dir
+    from mintime.events.report import check_out_dir
     check_out_dir(out_dir, correlate_report.FILES, correlate_report.DIRS)
     cmap = read_channel_map(args.channels) if args.channels is not None else None
     logs = [piece for path in args.logs for piece in
@@ -584,14 +585,14 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
 
 
 def synth_assign(items, what):
-    """KEY=VALUE items as a dict (see :func:`mintime.synth.parse_assignments`)."""
-    from mintime.synth import parse_assignments
+    """KEY=VALUE items as a dict (see :func:`mintime.fit.synth.parse_assignments`)."""
+    from mintime.fit.synth import parse_assignments
     return parse_assignments(items, what)
 
 
 def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     """``mintime synth``: a synthetic log of the project's own model."""
-    from mintime import synth
+    from mintime.fit import synth
 
     spec = vehicle_model.load(args.vehicle)
     if args.manoeuvre not in synth.MANOEUVRES:
@@ -604,7 +605,7 @@ def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     for item in args.model_extra:
         name, sep, _ = item.partition("=")
         extras.update(synth_assign([item], "--model-extra") if sep else {name.strip(): None})
-    from mintime.report import check_out_dir
+    from mintime.events.report import check_out_dir
     check_out_dir(args.out, (f"{args.manoeuvre}.csv", "truth.json"))
     log, truth = synth.synth(spec, args.manoeuvre, overrides, args.noise == "default",
                              args.seed, offsets, mass_error=args.mass_error, jitter=args.jitter,

@@ -51,7 +51,7 @@ WARM_IPOPT = {"warm_start_init_point": "yes", "mu_init": 1e-7,
               "warm_start_mult_bound_push": WARM_PUSH, "warm_start_slack_bound_frac": WARM_PUSH,
               "warm_start_slack_bound_push": WARM_PUSH}
 
-# The second strategy, tried when the first ends without converging (see mintime.run): the
+# The second strategy, tried when the first ends without converging (see mintime.events.run): the
 # monotone barrier from a ten times smaller mu, which keeps the first iterates nearer the guess
 # and takes another path through the barrier problems.  The adaptive barrier (Nocedal, Waechter &
 # Waltz 2009), the fallback while the events were collocated at degree 3, ends in a poorer local
@@ -113,7 +113,7 @@ class _Progress(ca.Callback):
 
 def _refused(options: dict, detail: str) -> str:
     """The message for IPOPT options IPOPT refused: those given beyond :data:`DEFAULT_IPOPT`
-    (and ``max_wall_time``, which ``mintime.run`` always sets from a checked ``--max-time``)."""
+    (and ``max_wall_time``, which ``mintime.events.run`` always sets from a checked ``--max-time``)."""
     given = sorted(k for k, v in options.items()
                    if DEFAULT_IPOPT.get(k) != v and k != "max_wall_time")
     detail = (detail.split(": ", 1)[-1] if "ipopt_interface" in detail else detail).rstrip(".")

@@ -1,7 +1,7 @@
 """Tests of the command line (``mintime solve``) and the results it writes.
 
 One real acceleration solve on a coarse mesh (``--intervals 30``, about 10 s) is shared by the
-module; the other tests either fail before solving or replace :func:`mintime.run.run` by a fake.
+module; the other tests either fail before solving or replace :func:`mintime.events.run.run` by a fake.
 Every check on the written files is recomputed here from the files themselves (CSV columns,
 the summary) rather than from the code that wrote them.
 """
@@ -21,9 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mintime.run
+import mintime.events.run
 import ocp.solve
-from mintime import __version__, report
+from mintime import __version__
+from mintime.events import report
 from mintime.cli import main
 from mintime.errors import MintimeError, SolveError
 from vehicle.parameters import DEFAULT_VEHICLE
@@ -42,7 +43,7 @@ def solved(tmp_path_factory):
     """One real ``mintime solve acceleration --intervals 30``: out dir, stdout, RunResult."""
     out = tmp_path_factory.mktemp("solve") / "accel"
     captured = {}
-    real_run = mintime.run.run
+    real_run = mintime.events.run.run
 
     def spy(*args, **kwargs):
         captured["result"] = real_run(*args, **kwargs)
@@ -50,7 +51,7 @@ def solved(tmp_path_factory):
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(stdout), \
             contextlib.redirect_stderr(stderr):
-        mp.setattr(mintime.run, "run", spy)
+        mp.setattr(mintime.events.run, "run", spy)
         code = main(["solve", "acceleration", "--intervals", "30", "--out", str(out), "--quiet"])
     assert code == 0, stderr.getvalue()
     return {"out": out, "stdout": stdout.getvalue(), "stderr": stderr.getvalue(),
@@ -68,12 +69,12 @@ def _column(header: list[str], data: np.ndarray, cell: str) -> np.ndarray:
 
 
 def _no_run(*args, **kwargs):
-    raise AssertionError("mintime.run.run must not be called")
+    raise AssertionError("mintime.events.run.run must not be called")
 
 
 # ------------------------------------------------------------------------ input errors
 def test_unknown_event_exits_2_without_traceback(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     code = main(["solve", "monaco", "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2
@@ -84,7 +85,7 @@ def test_unknown_event_exits_2_without_traceback(capsys, monkeypatch, tmp_path):
 
 @pytest.mark.parametrize("value", ["3", "abc", "5001", "12.5"])
 def test_bad_intervals_exit_2_naming_the_option(capsys, monkeypatch, value):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     code = main(["solve", "acceleration", "--intervals", value])
     err = capsys.readouterr().err
     assert code == 2
@@ -95,7 +96,7 @@ def test_bad_intervals_exit_2_naming_the_option(capsys, monkeypatch, value):
 @pytest.mark.parametrize("command", ["solve", "compare"])
 @pytest.mark.parametrize("value", ["0", "-0.1", "1.5", "nan", "w"])
 def test_bad_untimed_weight_exit_2_naming_the_option(capsys, monkeypatch, command, value):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     code = main([command, "skidpad", "--untimed-weight", value])
     err = capsys.readouterr().err
     assert code == 2
@@ -104,7 +105,7 @@ def test_bad_untimed_weight_exit_2_naming_the_option(capsys, monkeypatch, comman
 
 
 def test_missing_vehicle_file_exits_2_naming_it(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     missing = tmp_path / "no_such_car.toml"
     code = main(["solve", "acceleration", "--vehicle", str(missing), "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err
@@ -113,7 +114,7 @@ def test_missing_vehicle_file_exits_2_naming_it(capsys, monkeypatch, tmp_path):
 
 
 def test_vehicle_file_missing_key_exits_2_naming_the_key(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     tir = (DEFAULT_VEHICLE.parent / "fs_10in.tir").resolve()
     lines = []
     for line in DEFAULT_VEHICLE.read_text().splitlines():
@@ -157,7 +158,7 @@ def test_vehicle_file_defaulted_keys_are_filled_in_with_a_note(capsys, monkeypat
 
 
 def test_out_dir_with_foreign_files_is_refused_before_solving(capsys, monkeypatch, tmp_path):
-    monkeypatch.setattr(mintime.run, "run", _no_run)
+    monkeypatch.setattr(mintime.events.run, "run", _no_run)
     (tmp_path / "thesis.tex").write_text("precious")
     code = main(["solve", "acceleration", "--out", str(tmp_path)])
     err = capsys.readouterr().err
@@ -199,7 +200,7 @@ def test_failed_solve_leaves_previous_results_untouched(capsys, monkeypatch, sol
 
     def fail(*args, **kwargs):
         raise SolveError("IPOPT did not converge on 'acceleration': Infeasible_Problem_Detected")
-    monkeypatch.setattr(mintime.run, "run", fail)
+    monkeypatch.setattr(mintime.events.run, "run", fail)
     code = main(["solve", "acceleration", "--out", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert code == 3 and "Infeasible_Problem_Detected" in err
@@ -292,7 +293,7 @@ def test_progress_goes_to_stderr_unless_quiet(capsys, monkeypatch, solved, tmp_p
              **options):
         seen.append((intervals, progress))
         return solved["result"]
-    monkeypatch.setattr(mintime.run, "run", fake)
+    monkeypatch.setattr(mintime.events.run, "run", fake)
     assert main(["solve", "accel", "--intervals", "40", "--out", str(tmp_path / "a")]) == 0
     assert main(["solve", "accel", "--out", str(tmp_path / "b"), "--quiet"]) == 0
     assert seen[0][0] == 40 and seen[0][1] is sys.stderr
@@ -302,7 +303,7 @@ def test_progress_goes_to_stderr_unless_quiet(capsys, monkeypatch, solved, tmp_p
 
 def test_default_out_dir_is_results_event(capsys, monkeypatch, solved, tmp_path):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(mintime.run, "run", lambda *a, **k: solved["result"])
+    monkeypatch.setattr(mintime.events.run, "run", lambda *a, **k: solved["result"])
     assert main(["solve", "acceleration", "--quiet"]) == 0
     assert (tmp_path / "results" / "acceleration" / "summary.json").is_file()
     assert "results/acceleration/" in capsys.readouterr().out
@@ -363,7 +364,7 @@ def test_compare_straight_line_event(tmp_path, capsys):
     """On the acceleration run the radial acceleration is ~0: its change is printed in g (a
     percentage of almost nothing would be noise), the longitudinal acceleration's in %, and the
     thesis' skid-pad figures are not quoted; comparison.json carries ``change_pct`` null."""
-    from mintime.report import MIN_ACCEL_FOR_PCT_G
+    from mintime.events.report import MIN_ACCEL_FOR_PCT_G
 
     import json
 

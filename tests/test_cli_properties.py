@@ -5,8 +5,8 @@ and ``simulate`` with drawn events (names, text, mutated track files from
 directory of other files, a previous result), ``--vehicle`` (missing, a directory, text,
 binary) and ``--inputs`` files.
 
-No solve runs here: ``mintime.run.run``, ``mintime.compare.solve_both`` and
-``mintime.simulate.both_cases`` are replaced by a stub that records it was reached and raises
+No solve runs here: ``mintime.events.run.run``, ``mintime.events.compare.solve_both`` and
+``mintime.events.simulate.both_cases`` are replaced by a stub that records it was reached and raises
 ``SolveError`` (exit 3).  The invariant (:func:`check_exit`):
 
 - the exit code is 2 (bad input: ``mintime: error: <one line>`` on stderr, or argparse's usage
@@ -32,9 +32,9 @@ import pytest
 from hypothesis import HealthCheck, event, given
 from hypothesis import strategies as st
 
-import mintime.compare
-import mintime.run
-import mintime.simulate
+import mintime.events.compare
+import mintime.events.run
+import mintime.events.simulate
 from mintime.cli import main
 from mintime.errors import SolveError
 
@@ -176,8 +176,8 @@ def check_exit(command: Command, monkeypatch) -> int:
     def stub(*args, **kwargs):
         reached.append(True)
         _stub()
-    for target, name in ((mintime.run, "run"), (mintime.compare, "solve_both"),
-                         (mintime.simulate, "both_cases")):
+    for target, name in ((mintime.events.run, "run"), (mintime.events.compare, "solve_both"),
+                         (mintime.events.simulate, "both_cases")):
         monkeypatch.setattr(target, name, stub)
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)

@@ -10,7 +10,7 @@ import re
 import pytest
 
 from mintime.cli import intervals_arg, max_time_arg, positive_arg, ranged_arg, untimed_weight_arg
-from mintime.envelope import directions_arg
+from mintime.studies.envelope import directions_arg
 
 TEXTS = ["-3", "0", "0.5", "1", "2", "2.5", "4", "9", "10", "20", "360", "361", "5000", "5001",
          "86400", "86401", "1e3", "nan", "inf", "-inf", "ten", "", " 12 ", "1" * 400]

@@ -4,9 +4,9 @@ from pathlib import Path
 
 import pytest
 
-from mintime.compare import comparison, solve_both
+from mintime.events.compare import comparison, solve_both
 from mintime.errors import InputError
-from mintime.run import run
+from mintime.events.run import run
 from tracks.events import skidpad
 from vehicle.links import LINKS
 from vehicle.model import load

@@ -1,5 +1,5 @@
 """The model against logs (``mintime correlate``), checked on logs the model itself generated
-(``mintime.synth``: the minimum-time run replayed by IDAS at 1e-8, sampled at 100 Hz, with
+(``mintime.fit.synth``: the minimum-time run replayed by IDAS at 1e-8, sampled at 100 Hz, with
 white noise of known sigma): the model fits its own run to the noise (chi^2 per degree of
 freedom 1), finds the sensor offsets added to the log, and fails where a wrong car file says it
 must (too little grip at high lateral acceleration)."""
@@ -9,8 +9,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mintime import correlate as cor
-from mintime import logs, synth
+from mintime.fit import correlate as cor
+from mintime.logs import read as logs
+from mintime.fit import synth
 from mintime.cli import main
 from mintime.errors import InputError
 from vehicle import model as vm

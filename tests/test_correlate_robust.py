@@ -3,7 +3,7 @@ both directions, noise-free and quantised driver inputs, input steps faster than
 channel present in one log only, sensor offsets past any realistic size, a fit that cannot
 converge, and a null car whose logs misfit one channel.
 
-Every log here is SYNTHETIC (mintime's own model, ``mintime.synth``, with white noise of known
+Every log here is SYNTHETIC (mintime's own model, ``mintime.fit.synth``, with white noise of known
 sigma and nothing hidden unless a test says so), so the right answer is known: the fit reaches
 the noise (chi^2 per degree of freedom about 1), no offset sits on its bound, and no candidate
 effect is called significant.  The whole matrix of radii and speeds and the test day of eight
@@ -13,8 +13,9 @@ logs are ``long`` tests; CI runs a sample of each kind.
 import numpy as np
 import pytest
 
-from mintime import correlate as cor
-from mintime import logs, significance, synth
+from mintime.fit import correlate as cor
+from mintime.logs import read as logs
+from mintime.fit import significance, synth
 from mintime.cli import main
 from vehicle import model as vm
 
@@ -232,7 +233,7 @@ def test_a_null_car_whose_logs_misfit_one_channel_gives_no_finding(tmp_path, spe
 
 
 def _synth_log(tmp_path, spec, manoeuvre, seed, name=None, **kw):
-    """A SYNTHETIC log file through ``mintime.synth.synth`` (its pedal and past-the-limit
+    """A SYNTHETIC log file through ``mintime.fit.synth.synth`` (its pedal and past-the-limit
     options), written and read back, and its truth."""
     log, truth = synth.synth(spec, manoeuvre, {}, True, seed, {}, **kw)
     path = _write(tmp_path, log, name or manoeuvre)

@@ -1,4 +1,4 @@
-"""The GG-V envelope (mintime/envelope.py) against steady circles, the traction-limit closed
+"""The GG-V envelope (mintime/studies/envelope.py) against steady circles, the traction-limit closed
 form, the car's mirror symmetry, and its command line.
 
 The references are independent of the envelope's NLP: steady circles come from the Newton
@@ -17,9 +17,9 @@ import math
 import numpy as np
 import pytest
 
-import mintime.envelope as envmod
+import mintime.studies.envelope as envmod
 from mintime.cli import main
-from mintime.envelope import EnvelopeSolver, check_directions, directions_arg, envelope, \
+from mintime.studies.envelope import EnvelopeSolver, check_directions, directions_arg, envelope, \
     speeds_arg
 from mintime.errors import InputError, SolveError
 from tests.steady import evaluate, solve_steady, steady_turn

@@ -7,7 +7,7 @@ Each solve takes a few seconds (the default meshes); they are shared through mod
 import numpy as np
 import pytest
 
-from mintime.run import DEFAULT_INTERVALS, run
+from mintime.events.run import DEFAULT_INTERVALS, run
 from tracks.events import acceleration, skidpad
 from vehicle.context import G
 from vehicle.model import load
@@ -79,7 +79,7 @@ def test_mesh_convergence(event, result, spec, request):
 def test_radau_and_legendre_agree(spec, accel, monkeypatch):
     """Two different collocation schemes (Radau IIA and Gauss-Legendre points) give the same
     acceleration time within 0.05 %: both converge to the same continuous optimum."""
-    import mintime.run as runner
+    import mintime.events.run as runner
     original = runner.make_problem
 
     def legendre(*args, **kwargs):
@@ -125,7 +125,7 @@ def test_parameters_change_without_rebuilding(spec, accel):
     """Every vehicle value is a CasADi parameter: re-solving the built problem with a heavier
     car (parameter override, no rebuild) gives the same time as building the problem for the
     heavier car (1e-5 relative: both converge to tol 1e-8), and the time grows with mass."""
-    from mintime.run import make_problem
+    from mintime.events.run import make_problem
     from ocp.solve import Solver
     from ocp.transcription import Transcription
     from vehicle.model import build_spatial

@@ -11,7 +11,7 @@ import pytest
 
 from mintime.cli import main
 from mintime.errors import InputError
-from mintime.run import make_problem, run
+from mintime.events.run import make_problem, run
 from ocp.fatrop import StageNLP
 from ocp.solve import Solver
 from ocp.transcription import Transcription
@@ -49,7 +49,7 @@ def test_fatrop_refuses_a_closed_lap(monkeypatch):
     """A closed lap's periodicity couples the last stage to the first: refused before any
     build (the model builder is replaced by one that fails), naming the way out; and by
     ``StageNLP`` itself, for a caller of ``ocp`` that skips ``run``."""
-    import mintime.run as runner
+    import mintime.events.run as runner
 
     def no_build(*args, **kwargs):
         raise AssertionError("the model was built before the refusal")
@@ -73,7 +73,7 @@ def test_unknown_solver_is_refused():
 def test_cli_solver_and_max_time_reach_the_solve(tmp_path, monkeypatch, capsys):
     """``mintime solve --solver S --max-time T`` hands both to the solve (``--max-time`` was
     parsed and then dropped before), and summary.json records the solver."""
-    import mintime.run as runner
+    import mintime.events.run as runner
     seen = {}
     real = runner.run
 

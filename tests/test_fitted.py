@@ -1,4 +1,4 @@
-"""Writing a fitted value into the user's vehicle file (``mintime.fitted``): the value lands in
+"""Writing a fitted value into the user's vehicle file (``mintime.fit.fitted``): the value lands in
 its table, everything else -- comments, other keys, layout -- is as the user wrote it, and the
 written file reads back as the same car with that value changed."""
 
@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from mintime.errors import InputError
-from mintime.fitted import added_before, fitted_text, set_values
+from mintime.fit.fitted import added_before, fitted_text, set_values
 from vehicle import model as vm
 
 TEXT = """# my car

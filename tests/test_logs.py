@@ -1,4 +1,4 @@
-"""Reading measured logs (mintime.logs): formats, units, channel names and every validation.
+"""Reading measured logs (mintime.logs.read): formats, units, channel names and every validation.
 
 Each test compares with something independent of the reader: a unit factor from its definition
 (1 mph = 0.44704 m/s, 1 psi = 6894.757293168 Pa, ...), values written by the test itself, a linear
@@ -14,15 +14,15 @@ import sys
 import numpy as np
 import pytest
 
-from mintime import logs
+from mintime.logs import read as logs
 from mintime.errors import InputError
-from mintime.logs import (CHANNELS, Log, LogWarning, read_channel_map, read_log, write_aim_csv,
+from mintime.logs.read import (CHANNELS, Log, LogWarning, read_channel_map, read_log, write_aim_csv,
                           write_log, write_motec_csv)
 
 G = 9.81  # m/s^2, the g the project uses (vehicle.context.G)
 RATE = 100.0  # Hz
 RADIUS = 0.2  # m, tyre radius for linear wheel speeds
-clean = pytest.mark.filterwarnings("error::mintime.logs.LogWarning")
+clean = pytest.mark.filterwarnings("error::mintime.logs.read.LogWarning")
 
 
 def run(duration: float = 5.0, rate: float = RATE, t0: float = 0.0):

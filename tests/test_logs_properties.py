@@ -12,7 +12,7 @@ targets, nested tables, huge integers, bad TOML; paths that are missing, directo
 
 The invariant (:func:`check_outcome`): ``read_log`` either
 
-- returns a non-empty list of :class:`~mintime.logs.Log`, each on a finite, strictly increasing,
+- returns a non-empty list of :class:`~mintime.logs.read.Log`, each on a finite, strictly increasing,
   uniform time grid (steps equal to 1e-9 of the step plus four float spacings of the largest
   time: the grid is ``t0 + k * step``) lasting at least ``min_duration``, with the required
   channels, every channel a finite float array on that grid, in its SI unit and inside the
@@ -59,9 +59,9 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from mintime import logs
+from mintime.logs import read as logs
 from mintime.errors import InputError
-from mintime.logs import (CHANNELS, Log, read_channel_map, read_log, write_aim_csv, write_log,
+from mintime.logs.read import (CHANNELS, Log, read_channel_map, read_log, write_aim_csv, write_log,
                           write_motec_csv)
 
 import _properties

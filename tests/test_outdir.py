@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mintime.run
-from mintime import report
+import mintime.events.run
+from mintime.events import report
 from mintime.cli import main
 from mintime.errors import InputError, SolveError
 from ocp.solution import Solution
@@ -25,10 +25,10 @@ from vehicle import model as vehicle_model
 
 @pytest.fixture
 def no_solve(monkeypatch):
-    """mintime.run.run replaced by a function that fails the test: the error must come first."""
+    """mintime.events.run.run replaced by a function that fails the test: the error must come first."""
     def never(*args, **kwargs):
         raise AssertionError("the solve started although --out is unusable")
-    monkeypatch.setattr(mintime.run, "run", never)
+    monkeypatch.setattr(mintime.events.run, "run", never)
 
 
 def _dead_pid() -> int:
@@ -82,7 +82,7 @@ def test_out_with_nul(tmp_path):
 # ------------------------------------------------------------------ one writer per --out
 def _hold_lock(out: Path) -> subprocess.Popen:
     """Another process holding the lock of ``out`` the way the protocol says (flock of the lock
-    file, its pid inside), written independently of mintime.report."""
+    file, its pid inside), written independently of mintime.events.report."""
     code = ("import fcntl, os, sys, time\n"
             f"fd = os.open({str(report.lock_path(out))!r}, os.O_RDWR | os.O_CREAT)\n"
             "fcntl.flock(fd, fcntl.LOCK_EX)\n"

@@ -12,11 +12,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime import run as runner
+from mintime.events import run as runner
 from mintime.cli import main
-from mintime import sensitivities
+from mintime.studies import sensitivities
 from mintime.errors import InputError, SolveError
-from mintime.sensitivities import STEPS, compute, realistic_change, row, transcription_of
+from mintime.studies.sensitivities import STEPS, compute, realistic_change, row, transcription_of
 from ocp.sensitivity import SINGULAR, KKTSensitivity, NLPPoint
 from ocp.solve import Solver
 from tracks.events import get_event

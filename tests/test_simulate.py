@@ -6,8 +6,8 @@ import pytest
 
 from mintime.cli import main
 from mintime.errors import InputError
-from mintime.run import run
-from mintime.simulate import SimulationResult, read_inputs, replay_segment
+from mintime.events.run import run
+from mintime.events.simulate import SimulationResult, read_inputs, replay_segment
 from ocp.model import ModelBuilder
 from ocp.simulate import SimulationError, simulate
 from tracks.events import skidpad
@@ -211,7 +211,7 @@ def test_inputs_within_float_noise_of_the_bounds_are_accepted(tmp_path):
     """Float noise of mintime's own outputs (a pedal at -1e-9 N, a throttle 1e-9 above 1, the
     steering 1e-9 rad beyond its limit) is accepted and kept as it is: the tolerance is 1e-6 of
     each range's span (TOLERANCE); -1e-2 N on a 1000 N pedal (1e-5 of the span) is not."""
-    from mintime.simulate import TOLERANCE, input_bounds
+    from mintime.events.simulate import TOLERANCE, input_bounds
     bounds = input_bounds(load())
     sw = bounds["delta_sw"][1]
     inp = read_inputs(_write(tmp_path, f"{HEAD}0,{sw + 1e-9},1.000000001,-1e-9\n1,0,0.5,0\n"),

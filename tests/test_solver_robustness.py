@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mintime.run as runner
+import mintime.events.run as runner
 import ocp.solve
-from mintime import report
+from mintime.events import report
 from mintime.cli import format_table, main
 from mintime.errors import InputError, SolveError
-from mintime.run import run
+from mintime.events.run import run
 from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment, acceleration, get_event
 from vehicle.model import load
 

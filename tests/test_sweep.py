@@ -21,11 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mintime import cli, sweep as sw, sweep_worker
+from mintime import cli
+from mintime.studies import sweep as sw, sweep_worker
 from mintime.errors import InputError, SolveError
-from mintime.run import run
-from mintime.sweep_case import Axis, make_cases, parse_param, snake
-from mintime.sweep_store import FILE, Store
+from mintime.events.run import run
+from mintime.studies.sweep_case import Axis, make_cases, parse_param, snake
+from mintime.studies.sweep_store import FILE, Store
 from tracks.events import get_event
 from vehicle.model import load
 from vehicle.parameters import DEFAULT_VEHICLE
@@ -59,7 +60,7 @@ def killed(tmp_path_factory):
     """A 4-case sweep in a subprocess, killed with SIGKILL after its first recorded case, then
     the same sweep again in this process: (rows before the kill, the resumed result)."""
     out = tmp_path_factory.mktemp("sweep") / "mass"
-    code = ("from mintime.sweep import sweep; "
+    code = ("from mintime.studies.sweep import sweep; "
             f"sweep('acceleration', None, {{'mass': {MASSES}}}, {str(out)!r}, workers=1, "
             f"intervals={N})")
     log = out.parent / "subprocess.log"
@@ -396,7 +397,7 @@ def test_forked_workers_end_with_a_killed_sweep(tmp_path):
     """kill -9 of a sweep with 2 forked workers: the workers end by themselves within a few
     polls (sweep.PARENT_POLL_S) instead of waiting on the task queue for ever."""
     out = tmp_path / "mass"
-    code = ("from mintime.sweep import sweep; "
+    code = ("from mintime.studies.sweep import sweep; "
             f"sweep('acceleration', None, {{'mass': {MASSES}}}, {str(out)!r}, workers=2, "
             f"intervals={N})")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL,

@@ -1,5 +1,5 @@
 """Mirror symmetry (vehicle/symmetry.py): the model is left-right symmetric, the reflection of a
-solution is a guess, and the skid-pad's lap-asymmetry check (mintime.run) does what it says."""
+solution is a guess, and the skid-pad's lap-asymmetry check (mintime.events.run) does what it says."""
 
 import json
 from pathlib import Path
@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mintime.run as runner
-from mintime import report
+import mintime.events.run as runner
+from mintime.events import report
 from mintime.cli import format_table
-from mintime.guess import mirrored
+from mintime.events.guess import mirrored
 from tracks.events import TimedSegment, skidpad
 from vehicle.model import build_spatial, load
 from vehicle.symmetry import mirror

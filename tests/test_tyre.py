@@ -625,12 +625,12 @@ def _car(tmp_path: Path, tir: Path = SHIPPED, overrides: str = "") -> Path:
 
 def _refused(tmp_path: Path, capsys, monkeypatch, car: Path) -> str:
     """stderr of ``mintime solve skidpad --vehicle car``, which must exit 2 before solving."""
-    import mintime.run
+    import mintime.events.run
     from mintime.cli import main
 
     def no_run(*args, **kwargs):
         raise AssertionError("the file must be refused before solving")
-    monkeypatch.setattr(mintime.run, "run", no_run)
+    monkeypatch.setattr(mintime.events.run, "run", no_run)
     assert main(["solve", "skidpad", "--vehicle", str(car), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("mintime: error: ") and err.count("\n") == 1 and "Traceback" not in err

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import tracks.events
-from mintime.run import run
+from mintime.events.run import run
 from tests.steady import evaluate, steady_turn
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir

@@ -96,7 +96,7 @@ class Candidate:
         False if the null value cannot be built exactly (a relaxation length of 0 in the state
         form); the candidate build then holds ``lo``, the nearest value that is well posed.
     shown_by : tuple of (str, dict)
-        Manoeuvres whose logs show the effect: ``(name, options)`` of :mod:`mintime.synth`
+        Manoeuvres whose logs show the effect: ``(name, options)`` of :mod:`mintime.fit.synth`
         (the presets below).  With the effect hidden at :func:`hidden_value` in SYNTHETIC logs
         of these manoeuvres, it ranks first of the whole catalogue and is refitted within 15 %
         (``tests/test_hidden_effects.py`` checks this for every candidate that declares them).

@@ -7,7 +7,7 @@ about x and z change sign -- lateral velocity and acceleration, yaw rate, steer,
 and heading, the uprights' compliant rotations, the torque split -- longitudinal and vertical
 ones keep it, and each left wheel's quantity becomes the right wheel's.  The skid-pad's left
 circle is the mirror image of its right circle, which lets the solver test a lap against its
-mirror (``mintime.run``).
+mirror (``mintime.events.run``).
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ With ``gyros`` the log also has roll and pitch rates: the central differences of
 Every such log says so in its header comment, and so does every output made from it.
 The driven manoeuvres ``steady_circle``, ``coastdown``, ``step_steer``, ``braking`` and
 ``launch`` need no OCP: a driver model steers, throttles and brakes the same time-domain model
-(:mod:`mintime.manoeuvres`; options ``--param``, :data:`mintime.manoeuvres.PARAMS`).
+(:mod:`mintime.events.manoeuvres`; options ``--param``, :data:`mintime.events.manoeuvres.PARAMS`).
 
 What real data brings, each hidden and recorded in the truth: constant sensor offsets; a mass
 off by ``mass_error`` % (the car that drives is heavier than its file, a hidden override of
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mintime.errors import InputError
-from mintime.manoeuvres import DRIVEN, describe, drive
+from mintime.events.manoeuvres import DRIVEN, describe, drive
 from vehicle.context import suggest
 from vehicle.parameters import VehicleSpec
 
@@ -114,7 +114,7 @@ def model_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None = None, *
 
     ``skidpad`` and ``acceleration``: the minimum-time run replayed through the time-domain
     model (``intervals`` its mesh; no ``params``).  The driven manoeuvres of
-    :mod:`mintime.manoeuvres`: ``params`` are their options.  ``_stopped`` says why a replay
+    :mod:`mintime.events.manoeuvres`: ``params`` are their options.  ``_stopped`` says why a replay
     failed (None if it did not), ``_ended`` why a driven run ended (None: its duration),
     ``_options`` the options used and ``_description`` the run in words.
     """
@@ -160,8 +160,8 @@ REPLAY_DEGREE = 3
 
 def _min_time_run(spec: VehicleSpec, manoeuvre: str, intervals: int | None):
     """The minimum-time run of ``manoeuvre`` replayed by IDAS from the event's start."""
-    from mintime import run as runner
-    from mintime import simulate as sim
+    from mintime.events import run as runner
+    from mintime.events import simulate as sim
     from tracks.events import get_event
     from vehicle.model import build_vehicle
 
@@ -344,7 +344,7 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
         ``noise``), ``clean`` (no noise, the stops exact) or ``quantised`` (no noise, the
         steps of :data:`QUANTUM`).
     **params : float
-        Options of a driven manoeuvre (:data:`mintime.manoeuvres.PARAMS`).
+        Options of a driven manoeuvre (:data:`mintime.events.manoeuvres.PARAMS`).
 
     Returns
     -------
@@ -398,8 +398,8 @@ def write(out_dir, manoeuvre: str, log: dict, truth: dict) -> None:
     import json
     from pathlib import Path
 
-    from mintime.logs import write_log
-    from mintime.report import write_atomically
+    from mintime.logs.read import write_log
+    from mintime.events.report import write_atomically
 
     def fill(tmp: Path) -> dict:
         comments = [NOTE, f"manoeuvre {manoeuvre}; overrides {truth['overrides'] or 'none'}; "

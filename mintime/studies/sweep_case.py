@@ -66,7 +66,7 @@ class Case:
     intervals : int
         Mesh intervals (resolved: the event's default if not given).
     untimed_weight : float
-        See :func:`mintime.run.make_problem`.
+        See :func:`mintime.events.run.make_problem`.
     index : tuple of int
         Position in the sweep's grid (not part of the key).
     """

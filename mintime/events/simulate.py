@@ -354,9 +354,9 @@ def write_logs(results: dict, out_dir) -> None:
     ``mintime correlate`` can read it back; the files say they are synthetic."""
     from pathlib import Path
 
-    from mintime.logs import write_log
-    from mintime.report import write_atomically
-    from mintime.synth import NOTE, SOURCE
+    from mintime.logs.read import write_log
+    from mintime.events.report import write_atomically
+    from mintime.fit.synth import NOTE, SOURCE
 
     def fill(tmp: Path) -> dict:
         for case, res in results.items():

@@ -39,7 +39,7 @@ from matplotlib.figure import Figure
 
 from mintime import __version__
 from mintime.errors import InputError, MintimeError, SolveError
-from mintime.run import RunResult
+from mintime.events.run import RunResult
 from ocp.solution import Solution
 from vehicle.context import G  # the a_x_g, a_y_g channels use the same g
 
@@ -168,7 +168,7 @@ def summary(result: RunResult) -> dict:
         "intervals": int(len(sol.mesh) - 1),
         "untimed_weight": float(result.untimed_weight),
         "mirror_check": sol.stats.get("mirror"),
-        "solver_fallback": sol.stats.get("fallback"),   # a second IPOPT strategy (mintime.run)
+        "solver_fallback": sol.stats.get("fallback"),   # a second IPOPT strategy (mintime.events.run)
         "vehicle_file": str(spec.path) if spec.path is not None else None,
         "vehicle_sha256": spec.sha256,
         "vehicle_warnings": list(getattr(spec, "warnings", [])),

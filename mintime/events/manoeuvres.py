@@ -1,6 +1,6 @@
 """Driven manoeuvres for synthetic logs: open- and closed-loop driver inputs through the model.
 
-The minimum-time runs of :mod:`mintime.synth` (``skidpad``, ``acceleration``) need an OCP; the
+The minimum-time runs of :mod:`mintime.fit.synth` (``skidpad``, ``acceleration``) need an OCP; the
 manoeuvres here need none.  A *driver* -- a function of the time and the states, at the log's
 sample rate (a digital driver holding each input's rate for one sample) -- sets the steering
 wheel angle, throttle and brake pedal force, and the time-domain vehicle model

@@ -1,6 +1,6 @@
 """A correlation on disk: ``correlate.json``, ``fit.csv`` per log and the plots.
 
-Written as a whole or not at all (:func:`mintime.report.write_atomically`).  Layout::
+Written as a whole or not at all (:func:`mintime.events.report.write_atomically`).  Layout::
 
     DIR/correlate.json          figures per log and channel, failing stretches, offsets, settings
     DIR/residual_map.png        normalised residual over (speed, a_y) and (a_x, a_y)
@@ -8,7 +8,7 @@ Written as a whole or not at all (:func:`mintime.report.write_atomically`).  Lay
     DIR/logs/NAME/fit.csv       measured, fitted and residual per channel against time, distance
     DIR/logs/NAME/overlay.png   measured against fitted over time, failing stretches shaded
 
-Logs that say they are synthetic (a ``#`` comment with "SYNTHETIC", as :mod:`mintime.synth`
+Logs that say they are synthetic (a ``#`` comment with "SYNTHETIC", as :mod:`mintime.fit.synth`
 writes) make every output say so too.
 """
 
@@ -22,8 +22,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mintime import __version__
-from mintime.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, _operating
-from mintime.report import write_atomically
+from mintime.fit.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, _operating
+from mintime.events.report import write_atomically
 from vehicle.context import G
 
 FITTED = "vehicle_fitted.toml"
@@ -208,7 +208,7 @@ def fitted_file(corr: Correlation, spec) -> str:
     """``vehicle_fitted.toml``: the user's vehicle file with the added effect's fitted value
     (and the switches it needs), a comment giving the magnitude, its 95 % interval, the logs,
     the chi^2 drop and the date."""
-    from mintime.fitted import fitted_text
+    from mintime.fit.fitted import fitted_text
 
     a = corr.added
     logs = ", ".join(sorted({str(getattr(log, "path", log.name)) for log in corr.logs}))

@@ -36,7 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-from mintime import fit_guess, significance
+from mintime.fit import fit_guess, significance
 from mintime.errors import InputError, SolveError
 from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
     Segment, independent, merged_score_test, merged_warm, profile_fit, solve_segments
@@ -228,7 +228,7 @@ def _extend(model, params, outputs):
 
 
 def _guess(log, spec: VehicleSpec, model: Model, offsets: set[str] = frozenset()):
-    """The first guess of the fit (:mod:`mintime.fit_guess`): the log's path with the model's
+    """The first guess of the fit (:mod:`mintime.fit.fit_guess`): the log's path with the model's
     quasi-static states along it, clipped into the model's bounds, as a function of time; and
     the kinematic first values of the sensor ``offsets``."""
     t = log.t
@@ -679,7 +679,7 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     default 1 %).  The ranking is by the statistic (the first-order chi^2 drop: what explains
     most); ``significant`` uses it with each channel's residuals weighted by the inverse of its
     dispersion (its residual variance over the noise's, with the one-step estimate applied:
-    :mod:`mintime.significance`), so that a misfit elsewhere is not taken for the effect.
+    :mod:`mintime.fit.significance`), so that a misfit elsewhere is not taken for the effect.
     Look-alikes: candidates whose residual signatures (the change of the
     normalised residuals per unit change of the magnitude, the rest refitted) have a cosine
     above 0.9 in magnitude: these logs cannot tell them apart.
@@ -862,11 +862,11 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
     (:func:`vehicle.candidates.changes`).
 
     Effects that earlier rounds of ``--add`` fitted into this vehicle file
-    (:func:`mintime.fitted.added_before`) are refitted together with it: each was fitted while
+    (:func:`mintime.fit.fitted.added_before`) are refitted together with it: each was fitted while
     the effect added now was missing, so its value carries part of that effect (a power limit
     fitted on a log whose car also had a heavier rotor), and holding it would leave that part
     in the residual."""
-    from mintime.fitted import added_before
+    from mintime.fit.fitted import added_before
     from vehicle.candidates import changes
 
     row = next((r for r in rows if r["name"] == name), None)
@@ -893,9 +893,9 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
 def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,
                          options: Options) -> dict:
     """The manoeuvre that would tell the verdict's effect from its first look-alike
-    (:func:`mintime.separate.separating_manoeuvres`, both cars at their fitted magnitudes); the
+    (:func:`mintime.fit.separate.separating_manoeuvres`, both cars at their fitted magnitudes); the
     verdict's text says which."""
-    from mintime.separate import separating_manoeuvres
+    from mintime.fit.separate import separating_manoeuvres
     from vehicle.candidates import changes
 
     by = {r["name"]: r for r in rows}

@@ -37,9 +37,10 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from mintime import __version__, report
+from mintime import __version__
+from mintime.events import report
 from mintime.errors import InputError, SolveError
-from mintime.run import RunResult, make_problem
+from mintime.events.run import RunResult, make_problem
 from ocp.derivatives import structured_derivatives
 from ocp.sensitivity import KKTSensitivity, NLPPoint
 from ocp.transcription import Transcription
@@ -77,7 +78,7 @@ class Sensitivities:
     event : str
         Event name.
     score : float
-        The event's score [s] (:func:`mintime.run.score`).
+        The event's score [s] (:func:`mintime.events.run.score`).
     laps : dict
         Timed segment -> time [s].
     gradient : dict
@@ -344,7 +345,7 @@ def compute(result: RunResult, active_ratio: float = 1.0,
     sol = result.solution
     if not sol.warm:
         raise InputError("the run's solution holds no primal and dual values (Solution.warm); "
-                         "solve it with mintime.run.run to get its sensitivities")
+                         "solve it with mintime.events.run.run to get its sensitivities")
     tr = transcription_of(result)
     m = tr.problem.model
     names = [v.name for v in m.parameters if v.name not in tr.problem.stage]
@@ -503,7 +504,7 @@ def add_command(sub) -> None:
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime sensitivities``: solve, differentiate, write, print."""
-    from mintime import run as runner
+    from mintime.events import run as runner
     from tracks.events import get_event
     from vehicle import model as vehicle_model
     event = get_event(args.event)

@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from mintime.errors import InputError, SolveError
-from mintime.guess import mirrored, speed_profile
+from mintime.events.guess import mirrored, speed_profile
 from ocp.model import Model
 from ocp.solution import Solution
 from ocp.solve import FALLBACK_IPOPT, FALLBACK_NAME, Solver
@@ -89,7 +89,7 @@ def default_intervals(event: Event) -> int:
 
 def mesh_density(event: Event, s: np.ndarray) -> np.ndarray:
     """Relative node density of the mesh at ``s`` [m]: ``(v_max / v(s))^q`` with ``q`` the
-    event's ``mesh_grading`` and ``v`` the point-mass speed profile (:mod:`mintime.guess`) of a
+    event's ``mesh_grading`` and ``v`` the point-mass speed profile (:mod:`mintime.events.guess`) of a
     nominal car (:data:`MESH_MU`, :data:`MESH_V_MAX`; not the car being solved, so that every
     case of a sweep shares one mesh) on the curvature smoothed over 1.5 m, at least
     :data:`MESH_V_MIN`."""
@@ -171,7 +171,7 @@ def _smooth(s: np.ndarray, values: np.ndarray, width: float, closed: bool) -> np
 
 
 def _guess(event: Event, spec: VehicleSpec, mu: float):
-    """Initial guess from the point-mass speed profile (see :mod:`mintime.guess`).
+    """Initial guess from the point-mass speed profile (see :mod:`mintime.events.guess`).
 
     The curvature is smoothed over a few metres first, and the heading and lateral offset that
     follow from driving the smoothed curvature are integrated, so the guess nearly satisfies the
@@ -411,10 +411,10 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
 def _sensitivities(self: RunResult, active_ratio: float = 1.0, indirect=True):
     """Sensitivities of this run's score to every numeric vehicle value (one KKT solve at the
     optimum; ``indirect``: the values that are no parameter, through the bounds they set; see
-    :func:`mintime.sensitivities.compute`): a :class:`mintime.sensitivities.Sensitivities`,
+    :func:`mintime.studies.sensitivities.compute`): a :class:`mintime.studies.sensitivities.Sensitivities`,
     ``.gradient[name]`` in s per SI unit and ``.ranked()`` by the effect of a realistic
     change."""
-    from mintime.sensitivities import compute
+    from mintime.studies.sensitivities import compute
     return compute(self, active_ratio, indirect)
 
 

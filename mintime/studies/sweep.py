@@ -5,15 +5,15 @@
 [--scheduler tcp://HOST:8786]``, ``mintime sweep --study study.toml`` (the same in a file, any
 number of axes) and ``mintime sweep --report DIR`` (re-plots from the table).
 
-- Cases (:mod:`mintime.sweep_case`) are keyed by the vehicle and tyre files' content, the
+- Cases (:mod:`mintime.studies.sweep_case`) are keyed by the vehicle and tyre files' content, the
   overrides, the event and the options; each finished case is one row of ``DIR/sweep.sqlite``
-  (:mod:`mintime.sweep_store`: why SQLite), committed as it arrives, with its ``summary.json``
+  (:mod:`mintime.studies.sweep_store`: why SQLite), committed as it arrives, with its ``summary.json``
   (overrides and every effective value), ``channels.csv`` and ``warm.npz`` (the solution's
   primal and dual values) in ``DIR/cases/KEY/``.  Running
   the same command again solves only the keys missing from the table: a kill (Ctrl-C, kill -9)
   loses at most the cases in flight and never records one twice.
 - A case that does not converge is recorded as failed with IPOPT's status after one retry from
-  another first guess (:mod:`mintime.sweep_worker`); it has no time and is not retried on resume.
+  another first guess (:mod:`mintime.studies.sweep_worker`); it has no time and is not retried on resume.
 - Each case starts from the nearest solved case of the same structure (primal and dual values),
   whether this run or an earlier one solved it (its ``warm.npz``): a resumed or extended sweep
   starts warm.  A worker builds one problem per structure and re-solves it with the case's
@@ -46,14 +46,14 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from mintime import report
+from mintime.events import report
 from mintime.errors import InputError, SolveError
-from mintime.run import RunResult
-from mintime.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesian, distance,
+from mintime.events.run import RunResult
+from mintime.studies.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesian, distance,
                                 event_identity, file_sha256, make_cases, parse_param)
-from mintime.sweep_report import PLOT, TABLE, grid_times, plot, write_table
-from mintime.sweep_store import FILE, Store
-from mintime.sweep_worker import intervals_of, prepare, solve_case
+from mintime.studies.sweep_report import PLOT, TABLE, grid_times, plot, write_table
+from mintime.studies.sweep_store import FILE, Store
+from mintime.studies.sweep_worker import intervals_of, prepare, solve_case
 from tracks.events import Event, get_event
 from vehicle import model as vehicle_model
 from vehicle.parameters import VehicleSpec

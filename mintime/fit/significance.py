@@ -1,6 +1,6 @@
 """Significance of a candidate effect that survives a misfitting model.
 
-The score statistic and the refit's chi^2 drop of :mod:`mintime.correlate` are chi^2 with one
+The score statistic and the refit's chi^2 drop of :mod:`mintime.fit.correlate` are chi^2 with one
 degree of freedom when the residuals are white noise of the estimated sigmas.  A model that
 misfits one channel -- a throttle channel with no noise, a motor torque read 2 % high --
 leaves that channel's residuals several times their sigma.  Taken at face value, any candidate

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mintime.sweep_case import Axis, cartesian
+from mintime.studies.sweep_case import Axis, cartesian
 
 PLOT, TABLE = "sweep.png", "sweep.csv"
 

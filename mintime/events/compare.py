@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from mintime import report
-from mintime.run import RunResult, run
+from mintime.events import report
+from mintime.events.run import RunResult, run
 from vehicle.context import G
 from vehicle.links import LINKS
 
@@ -37,14 +37,14 @@ def figures(result: RunResult) -> dict:
 
 
 def _change(a: float, b: float, key: str) -> dict:
-    """Compliant-minus-rigid change (see :func:`mintime.report.change`)."""
+    """Compliant-minus-rigid change (see :func:`mintime.events.report.change`)."""
     return report.change(a, b, accel=key.endswith("_g"))
 
 
 def solve_both(event, spec, intervals=None, progress=None,
                untimed_weight: float = 1.0, **options) -> dict[str, RunResult]:
     """The event for the car with compliance off, then on (started from the rigid optimum);
-    ``options`` (``max_time``, ...) go to :func:`mintime.run.run`."""
+    ``options`` (``max_time``, ...) go to :func:`mintime.events.run.run`."""
     rigid = run(event, spec.with_values(compliance=False), intervals, progress,
                 untimed_weight=untimed_weight, **options)
     compliant = run(event, spec.with_values(compliance=True), intervals, progress,

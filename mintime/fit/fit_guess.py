@@ -1,6 +1,6 @@
 """The first guess of a fit to a log: states, inputs and sensor offsets from the log itself.
 
-A fit of the time-domain model to a log (:mod:`mintime.correlate`) starts from a guess of
+A fit of the time-domain model to a log (:mod:`mintime.fit.correlate`) starts from a guess of
 every state, input and algebraic variable at every collocation point.  A guess that loses the
 turn -- a side-slip on the wrong side, a spinning wheel -- starts IPOPT in another basin, from
 which it may never come back (a tight circle then looked like a straight line with its lateral
@@ -30,7 +30,7 @@ model: the yaw-rate offset is the mean of the measured yaw rate less the mean co
 of the position channels (their difference, the side-slip rate, averages to its change over the
 log divided by its length); the a_y and a_x offsets are the means of the measured accelerations
 less those of the kinematics (``a_y = v_y' + v_x r``, ``a_x = v_x' - v_y r``, with the guessed
-``v_y``).  A fit holds them there first and frees them next (:mod:`mintime.correlate`).
+``v_y``).  A fit holds them there first and frees them next (:mod:`mintime.fit.correlate`).
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from typing import Any
 from mintime.errors import InputError
 from vehicle.parameters import VehicleSpec
 
-DEFAULT_CAR = Path(__file__).resolve().parent.parent / "vehicle" / "data" / "default_car.toml"
+DEFAULT_CAR = Path(__file__).resolve().parents[2] / "vehicle" / "data" / "default_car.toml"
 
 
 ADDED = re.compile(r"#\s*fitted by mintime correlate --add (\w+)")

@@ -12,7 +12,7 @@ those of a built problem's car (:func:`_signature`) is solved on it without buil
 
 Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
 barrier; :data:`ocp.solve.WARM_IPOPT`) when the parent sends one of the same structure (and
-sizes), else cold from the case's own first guess (:func:`mintime.run.make_problem`).  A case that does not converge is
+sizes), else cold from the case's own first guess (:func:`mintime.events.run.make_problem`).  A case that does not converge is
 tried once more from a different first guess -- cold if the first start was warm, else the
 point-mass guess at 80 % of the friction -- and each attempt's IPOPT status is returned.
 """
@@ -28,9 +28,9 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from mintime.errors import InputError
-from mintime.run import (GUESS_MU, MAX_TIME_S, _guess, _mirror_check, default_intervals,
+from mintime.events.run import (GUESS_MU, MAX_TIME_S, _guess, _mirror_check, default_intervals,
                          lap_times, make_problem, score)
-from mintime.sweep_case import Case, file_sha256
+from mintime.studies.sweep_case import Case, file_sha256
 from ocp.model import Model
 from ocp.solve import WARM_IPOPT, Solver
 from ocp.transcription import Problem, Transcription
@@ -59,7 +59,7 @@ _SPECS: dict[tuple[str, str], VehicleSpec] = {}
 
 
 def intervals_of(event: Event, intervals: int | None) -> int:
-    """Mesh intervals of ``event``: given, or the default of :func:`mintime.run.run`."""
+    """Mesh intervals of ``event``: given, or the default of :func:`mintime.events.run.run`."""
     return intervals or default_intervals(event)
 
 

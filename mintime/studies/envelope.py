@@ -515,8 +515,8 @@ def summary(env: Envelope, spec: VehicleSpec) -> dict:
 
 def write(env: Envelope, spec: VehicleSpec, out_dir: Path) -> dict:
     """``envelope.csv``, ``envelope.png`` and ``envelope.json`` into ``out_dir``, atomically
-    (``mintime.report.write_atomically``: all or nothing)."""
-    from mintime.report import write_atomically
+    (``mintime.events.report.write_atomically``: all or nothing)."""
+    from mintime.events.report import write_atomically
 
     def fill(tmp: Path) -> dict:
         info = summary(env, spec)
@@ -594,7 +594,7 @@ def format_table(env: Envelope, out_dir: Path) -> str:
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime envelope``: load, check the output directory, solve every point, write."""
-    from mintime.report import check_out_dir
+    from mintime.events.report import check_out_dir
     spec = load_vehicle(args.vehicle)
     if args.compliant:
         spec = spec.with_values(compliance=True)

@@ -1,0 +1,1 @@
+"""Reading logs: formats, channel names and units, checks, cleaning and resampling."""
