@@ -19,9 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
-from mintime.fit import synth
 from vehicle import model as vm
 
 

@@ -6,8 +6,10 @@ Usage::
                                         [--intervals N] [--out FILE]
 
 For each event (default car, default mesh unless ``--intervals``) and each of ``--repeat`` runs:
-one cold solve (:func:`mintime.events.run.run`: ``build_s`` before IPOPT, ``solve_s`` IPOPT, ``total_s``)
-and the sensitivities of its score to every parameter (:func:`mintime.studies.sensitivities.compute`:
+one cold solve (:func:`mintime.events.run.run`: ``build_s`` before IPOPT, ``solve_s`` IPOPT,
+``total_s``)
+and the sensitivities of its score to every parameter
+(:func:`mintime.studies.sensitivities.compute`:
 ``sens_build_s`` the transcription and its structured derivatives, ``sens_kkt_s`` the KKT
 assembly, factorisation, adjoint solve and mixed-derivative sweep, ``sens_indirect_s`` the
 values that are no parameter: one model build each, and the derived-value chain).  For

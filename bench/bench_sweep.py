@@ -46,8 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mintime.studies import sweep_worker
 from mintime.events.run import run
+from mintime.studies import sweep_worker
 from mintime.studies.sweep import sweep
 from mintime.studies.sweep_store import Store
 from tracks.events import get_event

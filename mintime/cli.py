@@ -12,110 +12,41 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib
 import json
 import sys
-
 from pathlib import Path
-from typing import Any, Callable, Sequence, TextIO
+from types import ModuleType
+from typing import Sequence, TextIO
 
-from mintime import __version__
-from mintime.events import report
-from mintime.events import run as runner
+from mintime import __version__, files
+from mintime.arguments import MAX_TIME_HELP, add_car_options, max_time_arg, positive_arg
 from mintime.errors import InputError, MintimeError, SolveError
+from mintime.events import compare, report
+from mintime.events import run as runner
+from mintime.events import simulate as sim
+from mintime.events.manoeuvres import PARAMS
 from mintime.events.run import RunResult
+from mintime.fit import correlate_report, synth
+from mintime.fit import correlate as cor
+from mintime.fit.correlate import BY_CHANNEL
+from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
+from mintime.fit.synth import (EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS,
+                               parse_assignments)
+from mintime.logs.read import read_channel_map, read_log
+from mintime.studies import envelope, sensitivities, sweep
 from ocp.solve import FALLBACK_NAME
 from tracks.events import get_event
 from vehicle import model as vehicle_model
 from vehicle.context import G
 
-INTERVALS_MIN, INTERVALS_MAX = 10, 5000
-
 # Commands that live in their own module: name -> module exposing ``add_command(sub)`` (adds its
 # subparser) and ``run(args, stdout, stderr) -> int``.  A new command is one module and one line.
-COMMANDS: dict[str, str] = {
-    "sensitivities": "mintime.studies.sensitivities",
-    "sweep": "mintime.studies.sweep",
-    "envelope": "mintime.studies.envelope",
+COMMANDS: dict[str, ModuleType] = {
+    "sensitivities": sensitivities,
+    "sweep": sweep,
+    "envelope": envelope,
 }
 LABEL_WIDTH = 38  # column where the values start
-
-
-def ranged_arg(kind: type, lo: float, hi: float | None, what: str, *, low_open: bool = False,
-               noun: str | None = None) -> Callable[[str], Any]:
-    """An argparse type: a ``kind`` (``int`` or ``float``) inside a range.
-
-    Parameters
-    ----------
-    kind : type
-        ``int`` or ``float``: how the text is read.
-    lo, hi : float
-        The allowed range, both ends included (``hi`` None: no upper end).
-    what : str
-        What the value is, shown in brackets in the message (e.g. ``"mesh intervals"``).
-    low_open : bool
-        ``lo`` itself excluded: the range (lo, hi].
-    noun : str, optional
-        What it must be in the message; default "an integer" or "a number".
-
-    Returns
-    -------
-    callable
-        ``parse(text)``: the value, or :class:`argparse.ArgumentTypeError` with
-        ``must be <noun> from <lo> to <hi> (<what>), got '<text>'`` (argparse names the option).
-    """
-    noun = noun or ("an integer" if kind is int else "a number")
-    if hi is None:
-        allowed = f"{'above' if low_open else 'of at least'} {lo:g}"
-    else:
-        allowed = f"in ({lo:g}, {hi:g}]" if low_open else f"from {lo:g} to {hi:g}"
-
-    def parse(text: str):
-        try:
-            value = kind(text)
-        except ValueError:
-            value = None
-        inside = value is not None and (lo < value if low_open else lo <= value) and \
-            (hi is None or value <= hi)
-        if not inside:
-            raise argparse.ArgumentTypeError(f"must be {noun} {allowed} ({what}), got {text!r}")
-        return value
-    return parse
-
-
-# The options shared by several commands (sweep, sensitivities import them).
-intervals_arg = ranged_arg(int, INTERVALS_MIN, INTERVALS_MAX, "mesh intervals")
-untimed_weight_arg = ranged_arg(float, 0.0, 1.0, "1: the whole run; about 0.02: the timed laps "
-                                "alone", low_open=True)
-max_time_arg = ranged_arg(float, 1.0, 86400.0, "wall-clock limit of a solve",
-                          noun="a number of seconds")
-
-MAX_TIME_HELP = (f"wall-clock limit of each IPOPT solve in seconds (default {runner.MAX_TIME_S:g}); "
-                 "past it the solve stops with a message")
-
-
-UNTIMED_HELP = ("weight of the time outside the timed segments in the objective, (0, 1]: 1 "
-                "(default) minimises the whole run; a small value such as 0.02 minimises the "
-                "event's score itself, the untimed laps becoming a run-up (slower to solve)")
-
-
-def add_car_options(parser: argparse.ArgumentParser, *, compliant: bool = True) -> None:
-    """The options of every command that solves an event for a car: ``--vehicle``,
-    ``--intervals``, ``--compliant`` (unless ``compliant`` is False), ``--untimed-weight`` and
-    ``--quiet``; one spelling and one help text for all of them."""
-    parser.add_argument("--vehicle", metavar="FILE", type=Path, default=None,
-                        help="vehicle TOML file (default: the shipped default car)")
-    parser.add_argument("--intervals", metavar="N", type=intervals_arg, default=None,
-                        help=f"mesh intervals, {INTERVALS_MIN}..{INTERVALS_MAX} (default: "
-                             f"{', '.join(f'{k} {v}' for k, v in runner.DEFAULT_INTERVALS.items())}"
-                             f", tracks 1 per {runner.DEFAULT_SPACING:g} m)")
-    if compliant:
-        parser.add_argument("--compliant", action="store_true",
-                            help="elastic suspension links and steering shaft "
-                                 "([effects] compliance)")
-    parser.add_argument("--untimed-weight", metavar="W", type=untimed_weight_arg, default=1.0,
-                        help=UNTIMED_HELP)
-    parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -161,13 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_correlate(sub)
     _add_synth(sub)
     for module in COMMANDS.values():
-        importlib.import_module(module).add_command(sub)
+        module.add_command(sub)
     return parser
-
-
-def positive_arg(lo: float, hi: float, what: str) -> Callable[[str], Any]:
-    """argparse type: a number in [lo, hi] (``what`` names it in the message)."""
-    return ranged_arg(float, lo, hi, what)
 
 
 def _add_correlate(sub) -> None:
@@ -218,9 +144,6 @@ def _add_correlate(sub) -> None:
 
 
 def _add_synth(sub) -> None:
-    from mintime.events.manoeuvres import PARAMS
-    from mintime.fit.synth import EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS
-
     opts = "; ".join(f"{m}: " + ", ".join(f"{k} {o.default:g} {o.unit}" for k, o in t.items())
                      for m, t in PARAMS.items())
     syn = sub.add_parser(
@@ -320,9 +243,9 @@ def cmd_solve(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     if args.compliant:
         spec = spec.with_values(compliance=True)
     out_dir = args.out if args.out is not None else Path("results") / event.name
-    report.check_out_dir(out_dir)
+    files.check_out_dir(out_dir, report.RESULT_FILES)
     print_warnings(spec, stderr)
-    with report.out_lock(out_dir):   # a second run into the same --out is refused
+    with files.out_lock(out_dir):   # a second run into the same --out is refused
         try:
             result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
                                 untimed_weight=args.untimed_weight, max_time=args.max_time,
@@ -373,14 +296,12 @@ def format_comparison(info: dict) -> str:
 
 def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime compare``: rigid and compliant, the table, optionally the files."""
-    from mintime.events import compare
-
     event = get_event(args.event)
     spec = vehicle_model.load(args.vehicle)
     if args.out is not None:
         compare.check_out_dir(args.out)
     print_warnings(spec, stderr)
-    with report.out_lock(args.out) if args.out is not None else contextlib.nullcontext():
+    with files.out_lock(args.out) if args.out is not None else contextlib.nullcontext():
         results = compare.solve_both(event, spec, args.intervals, None if args.quiet else stderr,
                                      args.untimed_weight, max_time=args.max_time)
         info = compare.write(results, args.out) if args.out is not None else \
@@ -391,14 +312,12 @@ def cmd_compare(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int
 
 def cmd_simulate(args: argparse.Namespace, stdout: TextIO) -> int:
     """``mintime simulate``: the skid-pad with given driver inputs, rigid and compliant."""
-    from mintime.events import simulate as sim
-
     event = get_event(args.event)
     if event.name != "skidpad":
         raise InputError(f"mintime simulate supports the skidpad event, not {event.name!r}")
     spec = vehicle_model.load(args.vehicle)
     if args.out is not None:
-        report.check_out_dir(args.out, sim.LOG_FILES)
+        files.check_out_dir(args.out, sim.LOG_FILES)
     if args.inputs == "constant":
         rigid_opt = runner.run(event, spec.with_values(compliance=False)).solution
         results = sim.both_cases(spec, event, None, rigid_opt)
@@ -445,8 +364,6 @@ def format_simulation(name: str, results: dict) -> str:
 
 def format_correlation(corr, spec, out_dir: Path | None) -> str:
     """The table printed by ``mintime correlate``."""
-    from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
-
     fit = corr.fit
     dur = sum(log.t[-1] - log.t[0] for log in corr.logs)
     rates = sorted({round(m["mesh_rate_hz"], 1) for m in corr.mesh.values()})
@@ -542,16 +459,11 @@ def format_added(corr) -> list[str]:
 
 def corr_unit(channel: str) -> str:
     """SI unit of a fitted log channel."""
-    from mintime.fit.correlate import BY_CHANNEL
     return BY_CHANNEL[channel].unit
 
 
 def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime correlate``: read the logs, fit, print, write."""
-    from mintime.fit import correlate as cor
-    from mintime.fit import correlate_report
-    from mintime.logs.read import read_channel_map, read_log
-
     spec = vehicle_model.load(args.vehicle)
     sigma = {k: v for k, v in synth_assign(args.sigma, "--sigma").items()}
     for k, v in sigma.items():
@@ -568,8 +480,7 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     options.check()
     options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"
-    from mintime.events.report import check_out_dir
-    check_out_dir(out_dir, correlate_report.FILES, correlate_report.DIRS)
+    files.check_out_dir(out_dir, correlate_report.FILES, correlate_report.DIRS)
     cmap = read_channel_map(args.channels) if args.channels is not None else None
     logs = [piece for path in args.logs for piece in
             read_log(path, channel_map=cmap, tyre_radius=spec["tyre_radius"])]
@@ -586,14 +497,11 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
 
 def synth_assign(items, what):
     """KEY=VALUE items as a dict (see :func:`mintime.fit.synth.parse_assignments`)."""
-    from mintime.fit.synth import parse_assignments
     return parse_assignments(items, what)
 
 
 def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     """``mintime synth``: a synthetic log of the project's own model."""
-    from mintime.fit import synth
-
     spec = vehicle_model.load(args.vehicle)
     if args.manoeuvre not in synth.MANOEUVRES:
         raise InputError(f"unknown manoeuvre {args.manoeuvre!r}; give one of "
@@ -605,8 +513,7 @@ def cmd_synth(args: argparse.Namespace, stdout: TextIO) -> int:
     for item in args.model_extra:
         name, sep, _ = item.partition("=")
         extras.update(synth_assign([item], "--model-extra") if sep else {name.strip(): None})
-    from mintime.events.report import check_out_dir
-    check_out_dir(args.out, (f"{args.manoeuvre}.csv", "truth.json"))
+    files.check_out_dir(args.out, (f"{args.manoeuvre}.csv", "truth.json"))
     log, truth = synth.synth(spec, args.manoeuvre, overrides, args.noise == "default",
                              args.seed, offsets, mass_error=args.mass_error, jitter=args.jitter,
                              model_extra=extras, gyros=args.gyros, pedals=args.pedals,
@@ -647,8 +554,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args
     try:
         if args.command in COMMANDS:
-            return importlib.import_module(COMMANDS[args.command]).run(args, sys.stdout,
-                                                                      sys.stderr)
+            return COMMANDS[args.command].run(args, sys.stdout, sys.stderr)
         if args.command == "simulate":
             return cmd_simulate(args, sys.stdout)
         if args.command == "correlate":

@@ -28,7 +28,7 @@ class SimulationError(RuntimeError):
 
 
 @contextlib.contextmanager
-def _quiet_stderr():
+def quiet_stderr():
     """Silence the C library's own messages on file descriptor 2 (SUNDIALS prints its errors
     there); the failure is reported as a :class:`SimulationError` instead."""
     try:
@@ -113,7 +113,7 @@ def simulate(model: Model, x0: np.ndarray, z0: np.ndarray, p: np.ndarray, t: np.
                                        "disable_internal_warnings": True})
         step = steps[dt]
         try:
-            with _quiet_stderr():
+            with quiet_stderr():
                 res = step(x0=X[-1], z0=Z[-1], p=np.concatenate([u[:, k], p]))
         except RuntimeError as exc:
             msg = str(exc).strip().splitlines()[-1]

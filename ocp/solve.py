@@ -113,7 +113,8 @@ class _Progress(ca.Callback):
 
 def _refused(options: dict, detail: str) -> str:
     """The message for IPOPT options IPOPT refused: those given beyond :data:`DEFAULT_IPOPT`
-    (and ``max_wall_time``, which ``mintime.events.run`` always sets from a checked ``--max-time``)."""
+    (and ``max_wall_time``, which ``mintime.events.run`` always sets from a checked
+    ``--max-time``)."""
     given = sorted(k for k, v in options.items()
                    if DEFAULT_IPOPT.get(k) != v and k != "max_wall_time")
     detail = (detail.split(": ", 1)[-1] if "ipopt_interface" in detail else detail).rstrip(".")

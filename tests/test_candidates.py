@@ -22,10 +22,10 @@ import pytest
 from mintime.errors import InputError, ModelError
 from ocp.model import Model
 from vehicle import candidates as cd
-from vehicle.candidates import Candidate, build_candidate_model, catalogue
+from vehicle.candidates import build_candidate_model, catalogue
 from vehicle.context import G, WHEELS, Context
+from vehicle.declarations import Candidate, Param
 from vehicle.model import EFFECTS, build_vehicle, load
-from vehicle.parameters import Param
 from vehicle.symmetry import mirror
 from vehicle.tyre import MagicFormula, read_tir
 

@@ -1,7 +1,8 @@
 """Tests of the command line (``mintime solve``) and the results it writes.
 
 One real acceleration solve on a coarse mesh (``--intervals 30``, about 10 s) is shared by the
-module; the other tests either fail before solving or replace :func:`mintime.events.run.run` by a fake.
+module; the other tests either fail before solving or replace :func:`mintime.events.run.run` by a
+fake.
 Every check on the written files is recomputed here from the files themselves (CSV columns,
 the summary) rather than from the code that wrote them.
 """
@@ -24,9 +25,9 @@ import pytest
 import mintime.events.run
 import ocp.solve
 from mintime import __version__
-from mintime.events import report
 from mintime.cli import main
 from mintime.errors import MintimeError, SolveError
+from mintime.events import report
 from vehicle.parameters import DEFAULT_VEHICLE
 
 G = 9.81

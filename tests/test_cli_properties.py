@@ -6,7 +6,8 @@ directory of other files, a previous result), ``--vehicle`` (missing, a director
 binary) and ``--inputs`` files.
 
 No solve runs here: ``mintime.events.run.run``, ``mintime.events.compare.solve_both`` and
-``mintime.events.simulate.both_cases`` are replaced by a stub that records it was reached and raises
+``mintime.events.simulate.both_cases`` are replaced by a stub that records it was reached and
+raises
 ``SolveError`` (exit 3).  The invariant (:func:`check_exit`):
 
 - the exit code is 2 (bad input: ``mintime: error: <one line>`` on stderr, or argparse's usage

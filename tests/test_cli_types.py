@@ -1,4 +1,4 @@
-"""The range-checked argparse types of the command line (``mintime.cli.ranged_arg`` and the
+"""The range-checked argparse types of the command line (``mintime.arguments.ranged_arg`` and the
 option types made from it): accepted exactly inside their ranges, refused with a message that
 names the range, what the value is and the text given.  No solve (milliseconds)."""
 
@@ -9,7 +9,8 @@ import re
 
 import pytest
 
-from mintime.cli import intervals_arg, max_time_arg, positive_arg, ranged_arg, untimed_weight_arg
+from mintime.arguments import (intervals_arg, max_time_arg, positive_arg, ranged_arg,
+                               untimed_weight_arg)
 from mintime.studies.envelope import directions_arg
 
 TEXTS = ["-3", "0", "0.5", "1", "2", "2.5", "4", "9", "10", "20", "360", "361", "5000", "5001",

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from mintime.events.compare import comparison, solve_both
 from mintime.errors import InputError
+from mintime.events.compare import comparison, solve_both
 from mintime.events.run import run
 from tracks.events import skidpad
 from vehicle.links import LINKS

@@ -9,11 +9,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from mintime.fit import correlate as cor
-from mintime.logs import read as logs
-from mintime.fit import synth
 from mintime.cli import main
 from mintime.errors import InputError
+from mintime.fit import synth
+from mintime.fit import correlate as cor
+from mintime.logs import read as logs
 from vehicle import model as vm
 
 XDIST_SPLIT = True   # a parallel run spreads these tests over its workers (tests/conftest.py)

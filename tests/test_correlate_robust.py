@@ -13,10 +13,10 @@ logs are ``long`` tests; CI runs a sample of each kind.
 import numpy as np
 import pytest
 
+from mintime.cli import main
+from mintime.fit import significance, synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
-from mintime.fit import significance, synth
-from mintime.cli import main
 from vehicle import model as vm
 
 XDIST_SPLIT = True

@@ -19,9 +19,9 @@ import pytest
 from mintime.errors import ModelError
 from vehicle import compliance, load_transfer, steering, tyres
 from vehicle.context import WHEELS, Context, declaration, declarations, expand
+from vehicle.declarations import Param
 from vehicle.kinematics import KinematicFit
 from vehicle.model import EFFECTS, assemble, build_vehicle, load
-from vehicle.parameters import Param
 
 C_RR = Param("rolling_resistance", "c_rr", "-", "rolling resistance coefficient", default=0.0,
              lo=0.0, hi=0.1)

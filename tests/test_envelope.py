@@ -1,4 +1,5 @@
-"""The GG-V envelope (mintime/studies/envelope.py) against steady circles, the traction-limit closed
+"""The GG-V envelope (mintime/studies/envelope.py) against steady circles, the traction-limit
+closed
 form, the car's mirror symmetry, and its command line.
 
 The references are independent of the envelope's NLP: steady circles come from the Newton
@@ -19,12 +20,12 @@ import pytest
 
 import mintime.studies.envelope as envmod
 from mintime.cli import main
-from mintime.studies.envelope import EnvelopeSolver, check_directions, directions_arg, envelope, \
-    speeds_arg
 from mintime.errors import InputError, SolveError
-from tests.steady import evaluate, solve_steady, steady_turn
+from mintime.studies.envelope import (EnvelopeSolver, check_directions, directions_arg, envelope,
+                                      speeds_arg)
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir
+from tests.steady import evaluate, solve_steady, steady_turn
 
 G = 9.81
 WHEELS = ("fl", "fr", "rl", "rr")

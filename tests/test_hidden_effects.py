@@ -21,9 +21,9 @@ workers (``tests/conftest.py``).
 
 import pytest
 
+from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
-from mintime.fit import synth
 from vehicle import model as vm
 from vehicle.candidates import catalogue, changes, hidden_value
 

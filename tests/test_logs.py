@@ -14,10 +14,10 @@ import sys
 import numpy as np
 import pytest
 
-from mintime.logs import read as logs
 from mintime.errors import InputError
-from mintime.logs.read import (CHANNELS, Log, LogWarning, read_channel_map, read_log, write_aim_csv,
-                          write_log, write_motec_csv)
+from mintime.logs import read as logs
+from mintime.logs.read import (CHANNELS, Log, LogWarning, read_channel_map, read_log,
+                               write_aim_csv, write_log, write_motec_csv)
 
 G = 9.81  # m/s^2, the g the project uses (vehicle.context.G)
 RATE = 100.0  # Hz

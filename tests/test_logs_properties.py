@@ -12,7 +12,8 @@ targets, nested tables, huge integers, bad TOML; paths that are missing, directo
 
 The invariant (:func:`check_outcome`): ``read_log`` either
 
-- returns a non-empty list of :class:`~mintime.logs.read.Log`, each on a finite, strictly increasing,
+- returns a non-empty list of :class:`~mintime.logs.read.Log`, each on a finite, strictly
+increasing,
   uniform time grid (steps equal to 1e-9 of the step plus four float spacings of the largest
   time: the grid is ``t0 + k * step``) lasting at least ``min_duration``, with the required
   channels, every channel a finite float array on that grid, in its SI unit and inside the
@@ -59,10 +60,10 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from mintime.logs import read as logs
 from mintime.errors import InputError
+from mintime.logs import read as logs
 from mintime.logs.read import (CHANNELS, Log, read_channel_map, read_log, write_aim_csv, write_log,
-                          write_motec_csv)
+                               write_motec_csv)
 
 import _properties
 from _properties import TIME_LIMIT, skip_unless_fuzz, time_limit

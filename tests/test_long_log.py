@@ -8,9 +8,9 @@ two fits -- about two minutes on one core together -- beside ``test_correlate.py
 
 import pytest
 
+from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
-from mintime.fit import synth
 from vehicle import model as vm
 
 pytestmark = pytest.mark.slow

@@ -17,10 +17,10 @@ import json
 import numpy as np
 import pytest
 
+from mintime.cli import main
+from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
-from mintime.fit import synth
-from mintime.cli import main
 from vehicle import model as vm
 
 TRUE_CRR = 0.015           # realistic rolling-resistance coefficient (candidate's 'realistic')
@@ -153,9 +153,9 @@ def test_a_user_written_effect_is_ranked_and_found(tmp_path, spec, monkeypatch):
     import types
 
     from vehicle import model as vmodel
-    from vehicle.candidates import Candidate
+    from vehicle.declarations import Candidate
     from vehicle.context import WHEELS
-    from vehicle.parameters import Param
+    from vehicle.declarations import Param
 
     def apply(ctx):
         """Viscous torque -c omega on every wheel (c = 0: absent, the ordinary build)."""

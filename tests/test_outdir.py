@@ -16,16 +16,18 @@ import numpy as np
 import pytest
 
 import mintime.events.run
-from mintime.events import report
+from mintime import files
 from mintime.cli import main
 from mintime.errors import InputError, SolveError
+from mintime.events import report
 from ocp.solution import Solution
 from vehicle import model as vehicle_model
 
 
 @pytest.fixture
 def no_solve(monkeypatch):
-    """mintime.events.run.run replaced by a function that fails the test: the error must come first."""
+    """mintime.events.run.run replaced by a function that fails the test: the error must come
+    first."""
     def never(*args, **kwargs):
         raise AssertionError("the solve started although --out is unusable")
     monkeypatch.setattr(mintime.events.run, "run", never)
@@ -53,7 +55,7 @@ def test_out_name_too_long_exits_2_before_the_solve(tmp_path, capsys, no_solve):
     err = capsys.readouterr().err
     assert code == 2 and "too long for the file system" in err and "Traceback" not in err
     with pytest.raises(InputError, match=r"too long for the file system \(at most \d+ characters"):
-        report.check_out_dir(tmp_path / ("r" * 240))   # fits, but its hidden siblings would not
+        files.check_out_dir(tmp_path / ("r" * 240))   # fits, but its hidden siblings would not
 
 
 def test_out_read_only_parent(tmp_path, monkeypatch):
@@ -61,9 +63,9 @@ def test_out_read_only_parent(tmp_path, monkeypatch):
     refuse, so the file system's answer EROFS is simulated at the probe."""
     def refuse(*args, **kwargs):
         raise OSError(30, "Read-only file system")
-    monkeypatch.setattr(report.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(files.tempfile, "mkstemp", refuse)
     with pytest.raises(InputError, match=r"cannot be written: .* refuses new files \(Read-only"):
-        report.check_out_dir(tmp_path / "res")
+        files.check_out_dir(tmp_path / "res")
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
@@ -71,20 +73,20 @@ def test_out_read_only_parent_by_permissions(tmp_path):
     parent = tmp_path / "ro"
     parent.mkdir(mode=0o555)
     with pytest.raises(InputError, match="cannot be written"):
-        report.check_out_dir(parent / "res")
+        files.check_out_dir(parent / "res")
 
 
 def test_out_with_nul(tmp_path):
     with pytest.raises(InputError, match="NUL character"):
-        report.check_out_dir(Path(str(tmp_path) + "/a\0b"))
+        files.check_out_dir(Path(str(tmp_path) + "/a\0b"))
 
 
 # ------------------------------------------------------------------ one writer per --out
 def _hold_lock(out: Path) -> subprocess.Popen:
     """Another process holding the lock of ``out`` the way the protocol says (flock of the lock
-    file, its pid inside), written independently of mintime.events.report."""
+    file, its pid inside), written independently of mintime.files."""
     code = ("import fcntl, os, sys, time\n"
-            f"fd = os.open({str(report.lock_path(out))!r}, os.O_RDWR | os.O_CREAT)\n"
+            f"fd = os.open({str(files.lock_path(out))!r}, os.O_RDWR | os.O_CREAT)\n"
             "fcntl.flock(fd, fcntl.LOCK_EX)\n"
             "os.write(fd, f'{os.getpid()}\\n'.encode())\n"
             "print('locked', flush=True)\n"
@@ -104,16 +106,16 @@ def test_second_writer_is_refused_and_a_dead_ones_lock_taken_over(tmp_path, caps
     finally:
         holder.kill()
         holder.wait()
-    assert report.lock_path(out).read_text().strip() == str(holder.pid)   # left behind
-    with report.out_lock(out):          # the dead run's lock is taken over
-        assert report.lock_path(out).read_text().strip() == str(os.getpid())
-        with report.out_lock(out):      # re-entrant in one process
+    assert files.lock_path(out).read_text().strip() == str(holder.pid)   # left behind
+    with files.out_lock(out):          # the dead run's lock is taken over
+        assert files.lock_path(out).read_text().strip() == str(os.getpid())
+        with files.out_lock(out):      # re-entrant in one process
             pass
-        fd = os.open(report.lock_path(out), os.O_RDWR)
+        fd = os.open(files.lock_path(out), os.O_RDWR)
         with pytest.raises(BlockingIOError):   # and really held: a third party cannot flock it
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         os.close(fd)
-    assert not report.lock_path(out).exists()
+    assert not files.lock_path(out).exists()
 
 
 def test_stale_siblings_of_killed_runs_are_cleaned(tmp_path):
@@ -127,11 +129,11 @@ def test_stale_siblings_of_killed_runs_are_cleaned(tmp_path):
     for d in (stale, old, live):
         d.mkdir()
         (d / "summary.json").write_text("{}")
-    report.clean_stale(out)
+    files.clean_stale(out)
     assert not stale.exists() and live.exists() and not old.exists()
     assert (out / "summary.json").read_text() == "{}"
     stale.mkdir()
-    info = report.write_atomically(out, lambda tmp: {"ok": True}, files=("summary.json",))
+    info = files.write_atomically(out, lambda tmp: {"ok": True}, files=("summary.json",))
     assert info == {"ok": True} and not stale.exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == [live.name, "res"]
 
@@ -153,7 +155,7 @@ def test_result_with_time_not_increasing_is_never_written(tmp_path):
         return {}
     with pytest.raises(SolveError, match=r"does not increase strictly at s = 5\.00 m \(t = 2 s, "
                                          r"then 1\.5 s\).*nothing was written"):
-        report.write_atomically(tmp_path / "res", fill, files=("summary.json",))
+        files.write_atomically(tmp_path / "res", fill, files=("summary.json",))
     assert list(tmp_path.iterdir()) == []
     with pytest.raises(SolveError, match="does not increase strictly"):
         report.check_time(_solution(np.array([0.0, 1.0, np.nan, 3.0])))

@@ -12,10 +12,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime.events import run as runner
 from mintime.cli import main
-from mintime.studies import sensitivities
 from mintime.errors import InputError, SolveError
+from mintime.events import run as runner
+from mintime.studies import sensitivities
 from mintime.studies.sensitivities import STEPS, compute, realistic_change, row, transcription_of
 from ocp.sensitivity import SINGULAR, KKTSensitivity, NLPPoint
 from ocp.solve import Solver
@@ -121,8 +121,7 @@ def skidpad():
     event = get_event("skidpad")
     result = runner.run(event, vehicle_model.load(None), 30)
     # values that are no parameter: three of the kinds (bounds, plain number, unused)
-    sens = result.sensitivities(indirect=("width", "steering_rate_max",
-                                          "relaxation_length_lateral"))
+    sens = compute(result, indirect=("width", "steering_rate_max", "relaxation_length_lateral"))
     solver = Solver(transcription_of(result), HOT)
     return event, result, sens, solver
 

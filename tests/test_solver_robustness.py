@@ -16,9 +16,9 @@ import pytest
 
 import mintime.events.run as runner
 import ocp.solve
-from mintime.events import report
 from mintime.cli import format_table, main
 from mintime.errors import InputError, SolveError
+from mintime.events import report
 from mintime.events.run import run
 from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment, acceleration, get_event
 from vehicle.model import load
@@ -64,7 +64,7 @@ def test_closed_guess_is_periodic(spec):
     0.55 m in n on FSG, violating the periodicity constraint), and its slope changed by no more
     than the drift over the lap (the kinematics the guess follows are kept)."""
     ev = get_event(str(FSG))
-    guess = runner._guess(ev, spec, runner.GUESS_MU)
+    guess = runner.initial_guess(ev, spec, runner.GUESS_MU)
     ends = guess(np.array([0.0, ev.line.length]))
     for name in ("n", "xi"):
         assert ends[name][0] == pytest.approx(ends[name][1], abs=1e-9), name   # round-off

@@ -22,9 +22,10 @@ import numpy as np
 import pytest
 
 from mintime import cli
-from mintime.studies import sweep as sw, sweep_worker
 from mintime.errors import InputError, SolveError
 from mintime.events.run import run
+from mintime.studies import sweep_worker
+from mintime.studies import sweep as sw
 from mintime.studies.sweep_case import Axis, make_cases, parse_param, snake
 from mintime.studies.sweep_store import FILE, Store
 from tracks.events import get_event

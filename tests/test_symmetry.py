@@ -1,5 +1,6 @@
 """Mirror symmetry (vehicle/symmetry.py): the model is left-right symmetric, the reflection of a
-solution is a guess, and the skid-pad's lap-asymmetry check (mintime.events.run) does what it says."""
+solution is a guess, and the skid-pad's lap-asymmetry check (mintime.events.run) does what it
+says."""
 
 import json
 from pathlib import Path
@@ -8,8 +9,8 @@ import numpy as np
 import pytest
 
 import mintime.events.run as runner
-from mintime.events import report
 from mintime.cli import format_table
+from mintime.events import report
 from mintime.events.guess import mirrored
 from tracks.events import TimedSegment, skidpad
 from vehicle.model import build_spatial, load

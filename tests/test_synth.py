@@ -1,4 +1,5 @@
-"""Synthetic logs of the driven manoeuvres (``mintime.events.manoeuvres`` through ``mintime.fit.synth``)
+"""Synthetic logs of the driven manoeuvres (``mintime.events.manoeuvres`` through
+``mintime.fit.synth``)
 held against physics that does not come from the simulation: closed forms of the course notes
 (coast-down and braking with the equivalent mass, the linear bicycle's yaw-rate gain), the
 circle's kinematics ``a_y = v^2 / R``, the steady-state cornering limit found by a Newton solve
@@ -15,15 +16,15 @@ import json
 import numpy as np
 import pytest
 
-from mintime.events import manoeuvres
-from mintime.fit import synth
 from mintime.cli import main
 from mintime.errors import InputError
+from mintime.events import manoeuvres
+from mintime.fit import synth
 from mintime.logs.read import LogWarning, read_log
-from tests.steady import steady_turn
 from vehicle.context import G
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir
+from tests.steady import steady_turn
 
 
 @pytest.fixture(scope="module")
@@ -322,7 +323,8 @@ def test_pedal_modes_change_only_the_pedals(spec):
     """``pedals``: a stop from 12 m/s (speed-loop throttle, then the brake ramp) logged noisy,
     clean and quantised with one seed.  Every other channel is the same array in all three (the
     pedals' noise is drawn and dropped: a seed's noise on the others does not depend on the
-    mode).  Noisy minus clean is the sensor noise of :data:`mintime.fit.synth.NOISE`: its std within
+    mode).  Noisy minus clean is the sensor noise of :data:`mintime.fit.synth.NOISE`: its std
+    within
     15 % (about 200 samples: the standard error of a std is 5 %).  Quantised is clean rounded to
     the sensor's step: integer multiples of 1/255 and 2 N, at most half a step from clean."""
     kw = dict(speed=12.0, cruise=0.5, pedal_force=301.0, end_speed=6.0)

@@ -16,9 +16,9 @@ import pytest
 
 import tracks.events
 from mintime.events.run import run
-from tests.steady import evaluate, steady_turn
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir
+from tests.steady import evaluate, steady_turn
 
 G = 9.81
 WHEELS = ("fl", "fr", "rl", "rr")

@@ -100,7 +100,8 @@ class Event:
         skid-pad's right and left laps, each after an untimed lap on the same circle).
     mesh_grading : float
         Exponent ``q`` of the mesh's node density, proportional to ``v(s)^-q`` with ``v`` a
-        nominal car's point-mass speed on the line (``mintime.events.run.mesh_density``): 0 spaces the
+        nominal car's point-mass speed on the line (``mintime.events.run.mesh_density``): 0 spaces
+        the
         nodes evenly in ``s``, 1 evenly in time.  Track files use :data:`TRACK_MESH_GRADING`;
         the skid-pad (nearly constant speed) and the acceleration (graded at its start) 0.
     """

@@ -12,9 +12,8 @@ force is an exact zero, so the model equals the aero-off model numerically.
 
 from __future__ import annotations
 
-from vehicle.candidates import ACCELERATION, COASTDOWN, Candidate
 from vehicle.context import Context
-from vehicle.parameters import Param
+from vehicle.declarations import ACCELERATION, COASTDOWN, Candidate, Param
 
 NAME = "aero"
 OPTIONAL = True

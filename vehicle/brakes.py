@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from vehicle.candidates import BRAKING, Candidate
 from vehicle.context import FRONT, WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import BRAKING, Candidate, Param
 
 NAME = "brakes"
 _POS = dict(lo=0.0, lo_open=True)

@@ -36,103 +36,22 @@ the shared candidate build and gets its own (``build_candidate_model(spec, own=(
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Any, Sequence
 
 from mintime.errors import InputError, ModelError
 from ocp.model import Model
 from vehicle.context import suggest
+from vehicle.declarations import Candidate
+from vehicle.model import EFFECTS, switch_params, assemble, declared_params
 from vehicle.parameters import VehicleSpec
 
-__all__ = ["Candidate", "catalogue", "find", "candidate_spec", "build_candidate_model",
+__all__ = ["catalogue", "find", "candidate_spec", "build_candidate_model",
            "changes", "hidden_value", "in_model"]
-
-
-# Manoeuvres that show effects (``Candidate.shown_by``): short, so that proving every candidate
-# on its own logs stays affordable in CI (seconds of log each, 100 Hz).
-ACCELERATION = ("acceleration", {})                 # the minimum-time 75 m run
-COASTDOWN = ("coastdown", {"speed": 24.0, "end_speed": 10.0})
-BRAKING = ("braking", {"speed": 20.0})              # 400 N on the pedal: below the grip limit
-# 700 N: at the grip limit with 15 % less friction, not past it (a locking wheel's speed then
-# needs a finer mesh than the default 25 Hz: wheel_speed_fl 1.22 sigma after the refit at 1000 N)
-HARD_BRAKING = ("braking", {"speed": 20.0, "pedal_force": 700.0, "pedal_rate": 5000.0})
-# 1000 N in 0.2 s: fast into the slip peak, where the tyre's longitudinal lag shows
-PANIC_BRAKING = ("braking", {"speed": 20.0, "pedal_force": 1000.0, "pedal_rate": 5000.0})
-STEADY_CIRCLE = ("steady_circle", {"radius": 15.0, "ramp": 1.0})   # 8 m/s to the limit
-BIG_STEP_STEER = ("step_steer", {"duration": 4.0, "steer": 0.25, "speed": 18.0})
-FAST_STEP_STEER = ("step_steer", {"duration": 3.0, "steer": 0.15, "rise_time": 0.05})
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """A physical effect whose magnitude is one parameter of the vehicle model.
-
-    Parameters
-    ----------
-    name : str
-        Short identifier (``downforce``, ``rolling_resistance``), unique in the catalogue.
-    parameter : str
-        The vehicle value (a float key of the vehicle file, hence the CasADi parameter's name)
-        whose value is the magnitude.
-    null : float or None
-        The value at which the effect is absent: the model is then exactly the model without
-        it.  None for a ``wrong``-only candidate, which has no absent value.
-    lo, hi : float
-        A realistic range for a fit of the magnitude.
-    realistic : float
-        A typical magnitude of a real car (for tests and synthetic logs); for a ``wrong``-only
-        candidate a plausible value other than the default car's.
-    unit : str
-        SI unit of the magnitude.
-    doc : str
-        What the effect is, its source and how its null value is exact.
-    needs : tuple of str
-        ``[effects]`` switches the candidate's structure needs in the model.
-    own_build : bool
-        True if the needs change the model's states (tyre relaxation): the candidate is fitted
-        in a build of its own, not in the shared candidate build.
-    exact_null : bool
-        False if the null value cannot be built exactly (a relaxation length of 0 in the state
-        form); the candidate build then holds ``lo``, the nearest value that is well posed.
-    shown_by : tuple of (str, dict)
-        Manoeuvres whose logs show the effect: ``(name, options)`` of :mod:`mintime.fit.synth`
-        (the presets below).  With the effect hidden at :func:`hidden_value` in SYNTHETIC logs
-        of these manoeuvres, it ranks first of the whole catalogue and is refitted within 15 %
-        (``tests/test_hidden_effects.py`` checks this for every candidate that declares them).
-    """
-
-    name: str
-    parameter: str
-    null: float | None
-    lo: float
-    hi: float
-    realistic: float
-    unit: str
-    doc: str
-    needs: tuple[str, ...] = ()
-    own_build: bool = False
-    exact_null: bool = True
-    shown_by: tuple[tuple[str, dict[str, float]], ...] = field(default=(), hash=False,
-                                                              compare=False)
-
-    @property
-    def kind(self) -> str:
-        """``'missing'`` (it has a null value) or ``'wrong'`` (found only as a deviation)."""
-        return "wrong" if self.null is None else "missing"
-
-    @property
-    def absent(self) -> float | None:
-        """The value the candidate build holds when the file lacks the effect: ``null``, or
-        ``lo`` where the null value cannot be built exactly; None for a ``wrong`` candidate."""
-        if self.null is None:
-            return None
-        return self.null if self.exact_null else self.lo
 
 
 def _registry(effects: Sequence[ModuleType] | None) -> Sequence[ModuleType]:
     if effects is None:
-        from vehicle.model import EFFECTS
         return EFFECTS
     return effects
 
@@ -180,10 +99,9 @@ def catalogue(effects: Sequence[ModuleType] | None = None) -> list[Candidate]:
         the registry, a need that is no ``[effects]`` switch, has an empty range or a
         realistic value outside it, or two candidates share a name or a parameter.
     """
-    from vehicle.model import _switch_params, declared_params
     effects = _registry(effects)
     params = declared_params(effects)
-    switches = {p.name for p in _switch_params(effects)}
+    switches = {p.name for p in switch_params(effects)}
     out: list[Candidate] = []
     for module in effects:
         for c in getattr(module, "CANDIDATES", ()):
@@ -269,7 +187,6 @@ def build_candidate_model(spec: VehicleSpec, own: Sequence[str] = (), name: str 
     effects : sequence of modules, optional
         The registry (default ``vehicle.model.EFFECTS``).
     """
-    from vehicle.model import assemble
     effects = _registry(effects)
     cspec = candidate_spec(spec, own, effects)
     model = assemble(cspec, name, effects, candidates=True).b.build()

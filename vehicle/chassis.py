@@ -17,7 +17,7 @@ import casadi as ca
 
 from mintime.errors import InputError
 from vehicle.context import G, Context
-from vehicle.parameters import Param
+from vehicle.declarations import Param
 
 NAME = "chassis"
 PARAMS = [

@@ -38,12 +38,11 @@ import numpy as np
 
 from mintime.errors import InputError
 from vehicle import links
-from vehicle.candidates import STEADY_CIRCLE, Candidate
 from vehicle.context import FRONT, G, LEFT, WHEELS, Context, expand
+from vehicle.declarations import STEADY_CIRCLE, Candidate, Param
+from vehicle.kinematics import default_corners
 from vehicle.kinematics import HARDPOINTS as POINTS
 from vehicle.kinematics import corner_from_values as corner
-from vehicle.kinematics import default_corners
-from vehicle.parameters import Param
 
 NAME = "compliance"
 OPTIONAL = True

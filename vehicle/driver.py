@@ -9,7 +9,7 @@ rate limits plain bounds.  At the edges of the program they are shown in degrees
 from __future__ import annotations
 
 from vehicle.context import Context
-from vehicle.parameters import Param
+from vehicle.declarations import Param
 
 NAME = "driver"
 PARAMS = [

@@ -33,8 +33,9 @@ from __future__ import annotations
 
 import casadi as ca
 
+from mintime.errors import InputError
 from vehicle.context import FRONT, G, LEFT, WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import Param
 
 NAME = "load_transfer"
 OPTIONAL = True
@@ -76,7 +77,6 @@ def check(values: dict, where: str) -> None:
     """The unsprung masses must leave a sprung mass; the drive angle defaults to the braking one."""
     if values.get("ic_angle_rear_drive") is None:
         values["ic_angle_rear_drive"] = values["ic_angle_rear"]
-    from mintime.errors import InputError
     mu = values["unsprung_mass_front"] + values["unsprung_mass_rear"]
     if mu >= values["mass"]:
         raise InputError(f"{where}: unsprung masses ({mu:g} kg) must be less than chassis.mass "

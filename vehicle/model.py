@@ -8,8 +8,9 @@ value becomes a CasADi parameter of the model, so it can be changed between solv
 rebuilding the problem.  :func:`build_vehicle` checks the effects' declarations before and while
 it applies them (:func:`vehicle.context.declarations`, :meth:`vehicle.context.Context.running`).
 Effects also declare ``CANDIDATES``, effects whose magnitude is a parameter with a null value
-(``vehicle/candidates.py``); ``build_vehicle(spec, candidates=True)`` is the build in which all
-of them are present, an ordinary build the model of the file as it is.
+(``vehicle/declarations.py``); :func:`vehicle.candidates.build_candidate_model` (a module above
+this one) is the build in which all of them are present, :func:`build_vehicle` the model of the
+file as it is.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from ocp.spatial import to_spatial
 from vehicle import (aero, brakes, chassis, compliance, driver, geometry, load_transfer,
                      powertrain, rolling_resistance, steering, suspension, tyres, wheels)
 from vehicle.context import Context, declarations
-from vehicle.parameters import Param, VehicleSpec, load_vehicle
+from vehicle.declarations import Param
+from vehicle.parameters import VehicleSpec, load_vehicle
 from vehicle.tyre import MagicFormula, read_tir
 
 EFFECTS: list[ModuleType] = [
@@ -43,7 +45,9 @@ EFFECTS: list[ModuleType] = [
 ]
 
 
-def _switch_params(effects: Sequence[ModuleType] = EFFECTS) -> list[Param]:
+def switch_params(effects: Sequence[ModuleType] = EFFECTS) -> list[Param]:
+    """The ``[effects]`` switches of the registry ``effects``: one per optional effect, and the
+    switches of structure inside an effect (power limit, aligning moments, tyre relaxation)."""
     return [Param("effects", m.NAME, "-", f"switch the {m.NAME} effect on or off",
                   default=getattr(m, "DEFAULT_ON", True), kind=bool)
             for m in effects if getattr(m, "OPTIONAL", False)] + [
@@ -58,7 +62,7 @@ def _switch_params(effects: Sequence[ModuleType] = EFFECTS) -> list[Param]:
 def declared_params(effects: Sequence[ModuleType] = EFFECTS) -> dict[str, Param]:
     """All keys of the vehicle file of the registry ``effects``, by parameter name."""
     params: dict[str, Param] = {}
-    for p in [p for m in effects for p in m.PARAMS] + _switch_params(effects):
+    for p in [p for m in effects for p in m.PARAMS] + switch_params(effects):
         if p.name in params:
             raise ValueError(f"parameter {p.name!r} declared twice")
         params[p.name] = p
@@ -127,7 +131,7 @@ def assemble(spec: VehicleSpec, name: str = "vehicle",
     if values.get("tyre_radius") is None:
         tyres.check(values, "vehicle", spec.tyre_overrides)
     values["_tyre_model"] = MagicFormula(read_tir(values["tyre_file"], spec.tyre_overrides))
-    enabled = {p.name: values[p.name] for p in _switch_params(effects)}
+    enabled = {p.name: values[p.name] for p in switch_params(effects)}
     units = {k: p.unit for k, p in spec.params.items()}
     ctx = Context(ModelBuilder(name), values, units, enabled, candidates)
     for effect, decl in zip(effects, decls):
@@ -143,17 +147,14 @@ def assemble(spec: VehicleSpec, name: str = "vehicle",
 
 
 def build_vehicle(spec: VehicleSpec, name: str = "vehicle",
-                  effects: Sequence[ModuleType] = EFFECTS, candidates: bool = False) -> Model:
+                  effects: Sequence[ModuleType] = EFFECTS) -> Model:
     """The time-domain vehicle model of ``spec`` (states, controls, algebraics by name).
 
     ``effects`` is the registry (default :data:`EFFECTS`); a :class:`mintime.errors.ModelError`
-    if the effects' declarations are wrong (:func:`assemble`).  ``candidates=True`` gives the
-    candidate build, in which every candidate effect of :func:`vehicle.candidates.catalogue` is
-    present with its magnitude a parameter (:func:`vehicle.candidates.build_candidate_model`).
+    if the effects' declarations are wrong (:func:`assemble`).  The candidate build, in which
+    every candidate effect of :func:`vehicle.candidates.catalogue` is present with its
+    magnitude a parameter, is :func:`vehicle.candidates.build_candidate_model`.
     """
-    if candidates:
-        from vehicle.candidates import build_candidate_model
-        return build_candidate_model(spec, name=name, effects=effects)
     return assemble(spec, name, effects).b.build()
 
 

@@ -27,73 +27,12 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from mintime.errors import InputError
+from vehicle.declarations import REQUIRED, Param
 from vehicle.files import parse_toml, read_text
 from vehicle.ranges import range_of
+from vehicle.tyres import tyre_warnings
 
 DEFAULT_VEHICLE = Path(__file__).with_name("data") / "default_car.toml"
-REQUIRED = object()
-
-
-@dataclass(frozen=True)
-class Param:
-    """Declaration of one key of the vehicle file.
-
-    Parameters
-    ----------
-    section, name : str
-        TOML table and key; ``name`` is also the CasADi parameter's name, unique over all sections.
-    unit : str
-        SI unit of the value (``'-'`` if dimensionless).
-    doc : str
-        What the value is, for error messages and the documentation.
-    default : object
-        Value used when the key is absent; :data:`REQUIRED` if it must be given.
-    lo, hi : float or None
-        Allowed range; ``lo_open``/``hi_open`` make the bound strict.
-    kind : type
-        ``float`` (also a CasADi parameter), ``str``, ``bool`` or ``list`` (a point: three
-        numbers, e.g. a suspension hardpoint [m]).
-    choices : tuple of str
-        Allowed values of a ``str`` key.
-    """
-
-    section: str
-    name: str
-    unit: str
-    doc: str
-    default: Any = REQUIRED
-    lo: float | None = None
-    hi: float | None = None
-    lo_open: bool = False
-    hi_open: bool = False
-    kind: type = float
-    choices: tuple[str, ...] = ()
-    file_key: str = ""
-
-    @property
-    def table_key(self) -> str:
-        """The key inside its table (``file_key`` if given, else ``name``)."""
-        return self.file_key or self.name
-
-    @property
-    def key(self) -> str:
-        """Dotted key as written in error messages (``chassis.mass``)."""
-        return f"{self.section}.{self.table_key}"
-
-    def allowed(self) -> str:
-        """Human description of the allowed values."""
-        if self.kind is str:
-            return "one of " + ", ".join(repr(c) for c in self.choices) if self.choices else "a string"
-        if self.kind is bool:
-            return "true or false"
-        if self.kind is list:
-            return f"a point [x, y, z] of three numbers [{self.unit}]"
-        lo = "" if self.lo is None else f"{'>' if self.lo_open else '>='} {self.lo:g}"
-        hi = "" if self.hi is None else f"{'<' if self.hi_open else '<='} {self.hi:g}"
-        rng = " and ".join(r for r in (lo, hi) if r)
-        return f"a number {rng} [{self.unit}]" if rng else f"a number [{self.unit}]"
-
-
 @dataclass
 class VehicleSpec:
     """A validated vehicle: values by parameter name, plus where they came from."""
@@ -123,7 +62,7 @@ class VehicleSpec:
         warnings = list(self.warnings)
         for k, v in changes.items():
             if k not in self.params:
-                raise InputError(f"vehicle has no parameter {k!r}{_suggest(k, self.params)}")
+                raise InputError(f"vehicle has no parameter {k!r}{closest(k, self.params)}")
             raw[k] = _check_value(self.params[k], v, "override", hard=False)
             warnings = [w for w in warnings if not w.startswith(f"{self.params[k].key} = ")]
             warnings += _soft_warnings(self.params[k], raw[k], implausible=True)
@@ -132,7 +71,6 @@ class VehicleSpec:
         for check in self.checks:
             check(values, "override")
         if "tyre_file" in changes:   # the .tir file's own soft-range warnings follow the file
-            from vehicle.tyres import tyre_warnings
             warnings = [w for w in warnings if not w.startswith("tyre file ")]
             warnings += tyre_warnings(values, self.tyre_overrides)
         defaulted = tuple(d for d in self.defaulted
@@ -141,7 +79,8 @@ class VehicleSpec:
                            raw, self.checks, warnings, defaulted)
 
 
-def _suggest(name: str, names: Iterable[str]) -> str:
+def closest(name: str, names: Iterable[str]) -> str:
+    """``"; did you mean 'a'?"`` with the closest of ``names`` to ``name``, or ``""``."""
     close = difflib.get_close_matches(name, list(names), n=1)
     return f"; did you mean {close[0]!r}?" if close else ""
 
@@ -295,14 +234,14 @@ def _collect(data: dict, params: dict[str, Param], where: str) -> dict[str, Any]
     sections = {p.section for p in params.values()} | {"tyres"}
     for section, table in data.items():
         if section not in sections:
-            raise InputError(f"{where}: unknown section [{section}]{_suggest(section, sections)}"
+            raise InputError(f"{where}: unknown section [{section}]{closest(section, sections)}"
                              f" (sections: {', '.join(sorted(sections))})")
         if not isinstance(table, dict):
             raise InputError(f"{where}: [{section}] must be a table of keys")
         known = {p.table_key for p in params.values() if p.section == section}
         for key in table:
             if key not in known and not (section == "tyres" and key == "overrides"):
-                raise InputError(f"{where}: unknown key {section}.{key}{_suggest(key, known)}")
+                raise InputError(f"{where}: unknown key {section}.{key}{closest(key, known)}")
     values = {}
     for p in params.values():
         table = data.get(p.section, {})
@@ -330,28 +269,27 @@ def soft_warnings(values: dict[str, Any], params: dict[str, Param]) -> list[str]
     return [w for p in params.values() for w in _soft_warnings(p, values.get(p.name))]
 
 
-def load_vehicle(path: str | Path | None = None, params: dict[str, Param] | None = None,
+def load_vehicle(path: str | Path | None, params: dict[str, Param],
                  checks: Iterable = ()) -> VehicleSpec:
     """Read and validate a vehicle TOML file.
 
     Parameters
     ----------
-    path : str or Path, optional
-        The file; the shipped default car if omitted.
-    params : dict, optional
-        Declarations by name; by default those of all registered effects
-        (:func:`vehicle.model.declared_params`).
+    path : str or Path or None
+        The file; the shipped default car if None.
+    params : dict
+        Declarations by name: those of all registered effects are
+        :func:`vehicle.model.declared_params` (:func:`vehicle.model.load` reads a file with them
+        and its tyre file).
     checks : iterable of callables
-        Cross-checks ``check(values, where)`` that raise InputError (default: the effects').
+        Cross-checks ``check(values, where)`` that raise InputError
+        (:func:`vehicle.model.declared_checks`: the effects').
 
     Raises
     ------
     InputError
         Naming the key, its value and what is allowed.
     """
-    if params is None:
-        from vehicle.model import declared_checks, declared_params
-        params, checks = declared_params(), declared_checks()
     path = Path(path) if path is not None else DEFAULT_VEHICLE
     data = _read_toml(path)
     where = f"vehicle file '{path}'"

@@ -16,9 +16,8 @@ two driven wheels (ch.15).  Differentials:
 
 from __future__ import annotations
 
-from vehicle.candidates import ACCELERATION, Candidate
 from vehicle.context import Context, smooth_min
-from vehicle.parameters import Param
+from vehicle.declarations import ACCELERATION, Candidate, Param
 
 NAME = "powertrain"
 _POS = dict(lo=0.0, lo_open=True)

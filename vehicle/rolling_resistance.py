@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from vehicle.candidates import COASTDOWN, Candidate
 from vehicle.context import WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import COASTDOWN, Candidate, Param
 
 # NAME is not "rolling_resistance": that is the candidate's name, and the name a user's own
 # rolling-resistance module (tests/test_effects.py) takes.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from vehicle import geometry
 from vehicle.context import Context
-from vehicle.parameters import Param
+from vehicle.declarations import Param
 
 NAME = "steering"
 PARAMS = [

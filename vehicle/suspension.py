@@ -12,9 +12,8 @@ With ``[effects] kinematics`` the camber comes from the hardpoints over wheel an
 from __future__ import annotations
 
 from vehicle import geometry
-from vehicle.candidates import BIG_STEP_STEER, STEADY_CIRCLE, Candidate
 from vehicle.context import LEFT, WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import BIG_STEP_STEER, STEADY_CIRCLE, Candidate, Param
 
 NAME = "camber"
 OPTIONAL = True

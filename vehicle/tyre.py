@@ -68,6 +68,7 @@ import numpy as np
 
 from mintime.errors import InputError
 from vehicle.context import suggest
+from vehicle.files import read_text
 
 __all__ = ["TirData", "read_tir", "MagicFormula", "FZ_MIN", "SMOOTH_EPS", "EPS_EQ"]
 
@@ -334,7 +335,6 @@ def read_tir(path: Union[str, Path], overrides: dict[str, Any] | None = None) ->
         convention (:data:`POSITIVE`, a positive cornering stiffness).  Coefficients outside
         their plausible ranges (:data:`PLAUSIBLE_RANGES`) are kept in ``TirData.warnings``.
     """
-    from vehicle.files import read_text
     path = Path(path)
     text = read_text(path, f"tyre file '{path}'", "a Magic Formula .tir property file")
     lines: dict[str, int] = {}

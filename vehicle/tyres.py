@@ -30,11 +30,10 @@ from pathlib import Path
 import casadi as ca
 
 from mintime.errors import InputError
-from vehicle.candidates import (FAST_STEP_STEER, HARD_BRAKING, PANIC_BRAKING, STEADY_CIRCLE,
-                                Candidate)
 from vehicle.context import LEFT, WHEELS, Context, smooth_max
+from vehicle.declarations import (FAST_STEP_STEER, HARD_BRAKING, PANIC_BRAKING, STEADY_CIRCLE,
+                                  Candidate, Param)
 from vehicle.files import MAX_BYTES
-from vehicle.parameters import Param
 from vehicle.ranges import RANGES
 from vehicle.tyre import MagicFormula, read_tir
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 
 from vehicle.context import WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import Param
 
 NAME = "wheels"
 PARAMS = [

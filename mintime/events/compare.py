@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from mintime import files
 from mintime.events import report
 from mintime.events.run import RunResult, run
 from vehicle.context import G
@@ -106,7 +107,7 @@ def plot(results: dict[str, RunResult], path: Path) -> None:
 
 def check_out_dir(out_dir: Path) -> None:
     """Raise InputError unless ``out_dir`` is new, empty or a previous comparison."""
-    report.check_out_dir(out_dir, FILES, CASES)
+    files.check_out_dir(out_dir, FILES, CASES)
 
 
 def write(results: dict[str, RunResult], out_dir: Path) -> dict:
@@ -120,4 +121,4 @@ def write(results: dict[str, RunResult], out_dir: Path) -> dict:
         (tmp / "comparison.json").write_text(json.dumps(info, indent=2) + "\n")
         plot(results, tmp / "compare.png")
         return info
-    return report.write_atomically(out_dir, fill, FILES, CASES)
+    return files.write_atomically(out_dir, fill, FILES, CASES)

@@ -61,8 +61,9 @@ import numpy as np
 
 from mintime.errors import InputError
 from ocp.model import Model
-from ocp.simulate import _quiet_stderr, add_planar_pose, consistent_algebraics
+from ocp.simulate import add_planar_pose, consistent_algebraics, quiet_stderr
 from vehicle.context import suggest
+from vehicle.model import build_vehicle
 from vehicle.parameters import VehicleSpec
 
 
@@ -242,7 +243,7 @@ class ClosedLoop:
                 break
             u = self._rates(x, target)
             try:
-                with _quiet_stderr():
+                with quiet_stderr():
                     res = self.step(x0=x, z0=z, p=np.concatenate([u, self.p]))
             except RuntimeError as exc:
                 status = re.search(r"IDA_[A-Z_]+", str(exc))
@@ -499,7 +500,6 @@ def drive(spec: VehicleSpec, manoeuvre: str, params: dict, model: Model | None =
         The time-domain model of ``spec`` (built if not given; ``launch`` builds its own, see
         :func:`launch_model`).
     """
-    from vehicle.model import build_vehicle
 
     if manoeuvre not in PARAMS:
         raise InputError(f"unknown driven manoeuvre {manoeuvre!r}; give one of "
@@ -538,7 +538,6 @@ def launch_model(spec: VehicleSpec) -> Model:
     (10 /s in the default car) forbids.  The foot's rate stays the file's in the driver
     (:func:`launch_driver`).
     """
-    from vehicle.model import build_vehicle
 
     return build_vehicle(spec.with_values(throttle_rate_max=RATE))
 

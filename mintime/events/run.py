@@ -89,7 +89,8 @@ def default_intervals(event: Event) -> int:
 
 def mesh_density(event: Event, s: np.ndarray) -> np.ndarray:
     """Relative node density of the mesh at ``s`` [m]: ``(v_max / v(s))^q`` with ``q`` the
-    event's ``mesh_grading`` and ``v`` the point-mass speed profile (:mod:`mintime.events.guess`) of a
+    event's ``mesh_grading`` and ``v`` the point-mass speed profile (:mod:`mintime.events.guess`)
+    of a
     nominal car (:data:`MESH_MU`, :data:`MESH_V_MAX`; not the car being solved, so that every
     case of a sweep shares one mesh) on the curvature smoothed over 1.5 m, at least
     :data:`MESH_V_MIN`."""
@@ -170,7 +171,7 @@ def _smooth(s: np.ndarray, values: np.ndarray, width: float, closed: bool) -> np
     return np.convolve(padded, kernel, mode="valid")
 
 
-def _guess(event: Event, spec: VehicleSpec, mu: float):
+def initial_guess(event: Event, spec: VehicleSpec, mu: float):
     """Initial guess from the point-mass speed profile (see :mod:`mintime.events.guess`).
 
     The curvature is smoothed over a few metres first, and the heading and lateral offset that
@@ -256,7 +257,7 @@ def make_problem(event: Event, spec: VehicleSpec, model: Model, intervals: int,
         stage={"kappa": lambda s: line.curvature(s - 1e-7)},   # interval's own side of a jump
         bounds=_bounds(event, spec["width"]), initial=initial, periodic=periodic,
         regularisation=dict(RATE_WEIGHTS), lagrange={"pedal_overlap": OVERLAP_WEIGHT},
-        guess=_guess(event, spec, GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])),
+        guess=initial_guess(event, spec, GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])),
         objective_weight=None if untimed_weight == 1.0 else timed_weight(event, untimed_weight),
         degree=degree,
     )
@@ -281,7 +282,7 @@ def guess_from(sol: Solution):
     return guess
 
 
-def _mirror_check(event: Event, problem: Problem, solver: Solver, sol: Solution) -> Solution:
+def mirror_check(event: Event, problem: Problem, solver: Solver, sol: Solution) -> Solution:
     """For an event with mirror-image timed segments (the skid-pad's right and left laps): if
     their times differ by more than :data:`MIRROR_TOL`, solve again from the faster one's
     mirror image on the slower one's stretch and keep the better optimum.
@@ -395,7 +396,7 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
         sol = _fallback(nlp, sol)
         build_s += sol.stats["fallback"]["build_time_s"]
     if sol.stats["success"] and event.mirror is not None:
-        sol = _mirror_check(event, problem, nlp, sol)
+        sol = mirror_check(event, problem, nlp, sol)
     if not sol.stats["success"]:
         raise SolveError(
             f"{SOLVERS[solver]} did not converge on {event.name!r}: {sol.stats['status']} after "
@@ -407,15 +408,3 @@ def run(event: Event, spec: VehicleSpec, intervals: int | None = None, progress=
                "total_s": time.perf_counter() - t0}
     return RunResult(event, spec, sol, laps, score(event, laps), timings, untimed_weight)
 
-
-def _sensitivities(self: RunResult, active_ratio: float = 1.0, indirect=True):
-    """Sensitivities of this run's score to every numeric vehicle value (one KKT solve at the
-    optimum; ``indirect``: the values that are no parameter, through the bounds they set; see
-    :func:`mintime.studies.sensitivities.compute`): a :class:`mintime.studies.sensitivities.Sensitivities`,
-    ``.gradient[name]`` in s per SI unit and ``.ranked()`` by the effect of a realistic
-    change."""
-    from mintime.studies.sensitivities import compute
-    return compute(self, active_ratio, indirect)
-
-
-RunResult.sensitivities = _sensitivities   # added here to leave the class above untouched

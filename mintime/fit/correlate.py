@@ -36,13 +36,17 @@ from typing import Callable
 
 import numpy as np
 
-from mintime.fit import fit_guess, significance
 from mintime.errors import InputError, SolveError
-from ocp.estimation import EstimationSolver, EstimationTranscription, FitProblem, FitResult, \
-    Segment, independent, merged_score_test, merged_warm, profile_fit, solve_segments
-from ocp.model import Model
+from mintime.fit import fit_guess, significance
+from mintime.fit.fitted import added_before
+from mintime.fit.separate import separating_manoeuvres
+from ocp.estimation import (EstimationSolver, EstimationTranscription, FitProblem, FitResult,
+                            Segment, independent, merged_score_test, merged_warm, profile_fit,
+                            solve_segments)
+from ocp.model import Model, Var, extend
 from ocp.simulate import add_planar_pose
-from vehicle.context import G
+from vehicle.candidates import build_candidate_model, catalogue, changes, find, in_model
+from vehicle.context import G, suggest
 from vehicle.model import build_vehicle
 from vehicle.parameters import VehicleSpec
 
@@ -128,11 +132,9 @@ class Options:
     def check_own(self) -> None:
         """InputError for an ``own`` (or ``add``) name that is no candidate, or for ``own``
         naming a candidate of the shared build."""
-        from vehicle.candidates import catalogue
         cands = {c.name: c for c in catalogue()}
         for name in (*self.own, *([self.add] if self.add else [])):
             if name not in cands:
-                from vehicle.context import suggest
                 raise InputError(f"unknown candidate effect {name!r}; candidates: "
                                  f"{', '.join(cands)}{suggest(name, cands)}")
         shared = [n for n in self.own if not cands[n].own_build]
@@ -204,7 +206,6 @@ def measurement_model(model: Model, channels: set[str], offsets: bool = True) ->
     if channels & {"x", "y"}:
         model = add_planar_pose(model)
     obs = [BY_CHANNEL[c] for c in sorted(channels, key=list(BY_CHANNEL).index)]
-    from ocp.model import Var
 
     params = tuple(Var(o.offset, o.unit, 1.0, doc=f"sensor offset of {o.channel}", value=0.0)
                    for o in obs if o.offset and offsets)
@@ -223,7 +224,6 @@ def measurement_model(model: Model, channels: set[str], offsets: bool = True) ->
 
 
 def _extend(model, params, outputs):
-    from ocp.model import extend
     return extend(model, params, outputs, name=model.name + "_sensors")
 
 
@@ -397,7 +397,6 @@ def fit_problem(spec: VehicleSpec, logs: list, options: Options) -> tuple[FitPro
     base = build_vehicle(spec)
     held: dict[str, tuple[float, float]] = {}
     if options.candidates:
-        from vehicle.candidates import build_candidate_model, in_model
         base = build_candidate_model(spec, own=options.own)
         for c in in_model(base):
             if (not c.own_build or c.name in options.own) and c.parameter not in options.free:
@@ -513,7 +512,6 @@ def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, pro
     options = options or Options()
     options.check_own()
     if options.add:
-        from vehicle.candidates import find
         if find(options.add).own_build and options.add not in options.own:
             options.own = (*options.own, options.add)        # its build of its own
         options.candidates = True
@@ -686,8 +684,6 @@ def rank_candidates(parts: list, problem: FitProblem, alpha: float) -> list[dict
     """
     from statistics import NormalDist
 
-    from vehicle.candidates import in_model
-
     cands = {c.parameter: c for c in in_model(problem.model) if c.parameter in problem.free
              and problem.free[c.parameter][0] == problem.free[c.parameter][1]}
     if not cands:
@@ -842,7 +838,6 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     """Refit the ``top`` candidates of the ranking ``rows`` one at a time and add the results
     to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others.  Returns the
     joint solver and its warm start (:func:`joint_solver`) for further refits, or None."""
-    from vehicle.candidates import in_model
 
     if not rows:
         return None
@@ -866,8 +861,6 @@ def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitRes
     the effect added now was missing, so its value carries part of that effect (a power limit
     fitted on a log whose car also had a heavier rotor), and holding it would leave that part
     in the residual."""
-    from mintime.fit.fitted import added_before
-    from vehicle.candidates import changes
 
     row = next((r for r in rows if r["name"] == name), None)
     if row is None:
@@ -895,8 +888,6 @@ def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,
     """The manoeuvre that would tell the verdict's effect from its first look-alike
     (:func:`mintime.fit.separate.separating_manoeuvres`, both cars at their fitted magnitudes); the
     verdict's text says which."""
-    from mintime.fit.separate import separating_manoeuvres
-    from vehicle.candidates import changes
 
     by = {r["name"]: r for r in rows}
     a, b = by[v["effect"]], by[v["look_alikes"][0]]
@@ -914,7 +905,6 @@ def separate_look_alikes(spec: VehicleSpec, rows: list[dict], v: dict,
 
 
 def _candidates(problem: FitProblem) -> list:
-    from vehicle.candidates import in_model
     return in_model(problem.model)
 
 
@@ -1043,7 +1033,7 @@ def offsets_at_bound(corr: Correlation) -> list[str]:
     return lines
 
 
-def _operating(log, sf) -> dict[str, np.ndarray]:
+def operating(log, sf) -> dict[str, np.ndarray]:
     """Measured speed, a_y, a_x and distance at the fit's measurement times."""
     t = sf.t
     ch = log.channels
@@ -1072,7 +1062,7 @@ def _runs(mask: np.ndarray, bridge: int = 1) -> list[tuple[int, int]]:
 def failing_stretches(log, sf, options: Options) -> list[dict]:
     """Where the normalised residual of a channel stays beyond ``options.threshold`` for at
     least ``options.min_duration``: merged over channels, with the operating point."""
-    op = _operating(log, sf)
+    op = operating(log, sf)
     spans = []
     for name, r in sf.residual.items():
         bad = np.nan_to_num(np.abs(r)) > options.threshold
@@ -1113,7 +1103,7 @@ def envelope(corr: Correlation) -> dict:
     channels = [n.removeprefix("meas_") for n in dict.fromkeys(
         n for sf in corr.fit.segments for n in sf.residual)]
     for log, sf in zip(corr.logs, corr.fit.segments):
-        op = _operating(log, sf)
+        op = operating(log, sf)
         rows["speed"].append(op["speed"])
         rows["abs_ay"].append(np.abs(op["ay"]))
         rows["ax"].append(op["ax"])

@@ -1,6 +1,6 @@
 """A correlation on disk: ``correlate.json``, ``fit.csv`` per log and the plots.
 
-Written as a whole or not at all (:func:`mintime.events.report.write_atomically`).  Layout::
+Written as a whole or not at all (:func:`mintime.files.write_atomically`).  Layout::
 
     DIR/correlate.json          figures per log and channel, failing stretches, offsets, settings
     DIR/residual_map.png        normalised residual over (speed, a_y) and (a_x, a_y)
@@ -22,8 +22,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mintime import __version__
-from mintime.fit.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, _operating
-from mintime.events.report import write_atomically
+from mintime.files import write_atomically
+from mintime.fit.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, operating
+from mintime.fit.fitted import fitted_text
 from vehicle.context import G
 
 FITTED = "vehicle_fitted.toml"
@@ -100,7 +101,7 @@ def summary(corr: Correlation, spec) -> dict:
 def write_fit_csv(corr: Correlation, i: int, path: Path) -> None:
     """Measured, fitted and normalised residual of every channel of log ``i``."""
     log, sf = corr.logs[i], corr.fit.segments[i]
-    op = _operating(log, sf)
+    op = operating(log, sf)
     cols = [("time [s]", sf.t), ("distance [m]", op["distance"])]
     for name in sf.model:
         ch = name.removeprefix("meas_")
@@ -158,7 +159,7 @@ def _all_points(corr: Correlation) -> dict[str, np.ndarray]:
     """Measured speed, a_y, a_x and the RMS over channels of the normalised residual."""
     rows = {"speed": [], "ay": [], "ax": [], "r": []}
     for log, sf in zip(corr.logs, corr.fit.segments):
-        op = _operating(log, sf)
+        op = operating(log, sf)
         r = np.sqrt(np.nanmean(np.array([v for v in sf.residual.values()]) ** 2, axis=0))
         for k in ("speed", "ay", "ax"):
             rows[k].append(op[k])
@@ -208,7 +209,6 @@ def fitted_file(corr: Correlation, spec) -> str:
     """``vehicle_fitted.toml``: the user's vehicle file with the added effect's fitted value
     (and the switches it needs), a comment giving the magnitude, its 95 % interval, the logs,
     the chi^2 drop and the date."""
-    from mintime.fit.fitted import fitted_text
 
     a = corr.added
     logs = ", ".join(sorted({str(getattr(log, "path", log.name)) for log in corr.logs}))

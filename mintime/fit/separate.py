@@ -4,7 +4,8 @@ Two candidates are look-alikes on a set of logs when both refits explain them eq
 (:func:`mintime.fit.correlate.verdict`).  To tell them apart the user needs a log on which the two
 fitted cars -- the file's car with candidate A at its fitted magnitude, and with candidate B at
 its -- behave differently.  For each standard manoeuvre (:data:`MANOEUVRES`, driven by the
-closed-loop drivers of :mod:`mintime.events.manoeuvres`, no OCP) both cars are simulated without noise
+closed-loop drivers of :mod:`mintime.events.manoeuvres`, no OCP) both cars are simulated without
+noise
 and the *separation* is the chi^2 by which one log of that manoeuvre would tell them apart:
 the sum over the log channels and the samples at the fit's mesh rate of
 ``((run_A - run_B) / sigma)^2``, with the sensor noise of :data:`mintime.fit.synth.NOISE`.  Above
@@ -17,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from mintime.errors import InputError, MintimeError
+from mintime.fit.synth import NOISE, RATE, model_run
 from vehicle.parameters import VehicleSpec
 
 # The standard manoeuvres tried, as (manoeuvre, options): a second circle radius is what tells
@@ -32,7 +34,6 @@ MANOEUVRES: tuple[tuple[str, dict], ...] = (
 
 def _run(spec: VehicleSpec, manoeuvre: str, opts: dict) -> dict | None:
     """Noise-free run of ``manoeuvre`` for ``spec`` (None if the car cannot drive it)."""
-    from mintime.fit.synth import model_run
 
     try:
         return model_run(spec, manoeuvre, **opts)
@@ -44,7 +45,6 @@ def separation(a: dict, b: dict, mesh_rate: float = 25.0) -> float:
     """chi^2 by which a log of one run would tell it from the other: the squared difference of
     every log channel over the noise, at ``mesh_rate`` (the fit's nodes), over the common
     time span."""
-    from mintime.fit.synth import NOISE, RATE
 
     n = min(len(a["time"]), len(b["time"]))
     k = max(1, int(round(RATE / mesh_rate)))

@@ -44,8 +44,9 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from mintime.cli import ranged_arg
+from mintime.arguments import ranged_arg
 from mintime.errors import InputError, SolveError
+from mintime.files import check_out_dir, write_atomically
 from ocp import jit
 from ocp.model import Model
 from vehicle.context import G
@@ -515,8 +516,7 @@ def summary(env: Envelope, spec: VehicleSpec) -> dict:
 
 def write(env: Envelope, spec: VehicleSpec, out_dir: Path) -> dict:
     """``envelope.csv``, ``envelope.png`` and ``envelope.json`` into ``out_dir``, atomically
-    (``mintime.events.report.write_atomically``: all or nothing)."""
-    from mintime.events.report import write_atomically
+    (``mintime.files.write_atomically``: all or nothing)."""
 
     def fill(tmp: Path) -> dict:
         info = summary(env, spec)
@@ -594,7 +594,6 @@ def format_table(env: Envelope, out_dir: Path) -> str:
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime envelope``: load, check the output directory, solve every point, write."""
-    from mintime.events.report import check_out_dir
     spec = load_vehicle(args.vehicle)
     if args.compliant:
         spec = spec.with_values(compliance=True)

@@ -37,14 +37,18 @@ import casadi as ca
 import numpy as np
 from matplotlib.figure import Figure
 
-from mintime import __version__
-from mintime.events import report
+from mintime import __version__, files
+from mintime.arguments import add_car_options, ranged_arg
 from mintime.errors import InputError, SolveError
+from mintime.events import run as runner
 from mintime.events.run import RunResult, make_problem
 from ocp.derivatives import structured_derivatives
 from ocp.sensitivity import KKTSensitivity, NLPPoint
 from ocp.transcription import Transcription
-from vehicle.model import build_spatial
+from tracks.events import get_event
+from vehicle import model as vehicle_model
+from vehicle.candidates import catalogue
+from vehicle.model import EFFECTS, build_spatial
 
 FILES = ("sensitivities.json", "sensitivities.png")
 
@@ -190,7 +194,6 @@ def score_function(tr: Transcription, result: RunResult) -> ca.Function:
 def _candidate_null(result: RunResult, key: str) -> float | None:
     """The null value of the candidate effect whose magnitude is ``key``, if the file holds it
     (the term is then left out of the model), else None."""
-    from vehicle.candidates import catalogue
     nulls = {c.parameter: c.null for c in catalogue() if c.null is not None}
     return nulls[key] if key in nulls and result.spec[key] == nulls[key] else None
 
@@ -198,7 +201,6 @@ def _candidate_null(result: RunResult, key: str) -> float | None:
 def _not_covered(result: RunResult, covered: set[str], reasons: dict[str, str]) -> list[dict]:
     spec = result.spec
 
-    from vehicle.candidates import catalogue
     magnitudes = {c.parameter for c in catalogue()}
 
     def reason(name: str) -> str:
@@ -321,7 +323,6 @@ def _derived_chain(result: RunResult, model, p: np.ndarray, grads, derived) -> d
 
 def _switched_off(result: RunResult) -> dict[str, str]:
     """Keys declared by an optional effect that is switched off -> that effect's name."""
-    from vehicle.model import EFFECTS
     spec = result.spec
     return {p.name: m.NAME for m in EFFECTS if getattr(m, "OPTIONAL", False)
             and spec.values.get(m.NAME) is False for p in m.PARAMS}
@@ -476,13 +477,12 @@ def write(sens: Sensitivities, result: RunResult, out_dir: Path) -> dict:
         (tmp / "sensitivities.json").write_text(json.dumps(info, indent=2) + "\n")
         plot(sens, tmp / "sensitivities.png")
         return info
-    return report.write_atomically(out_dir, fill, FILES)
+    return files.write_atomically(out_dir, fill, FILES)
 
 
 # ------------------------------------------------------------------------------ command
 def add_command(sub) -> None:
     """Add ``mintime sensitivities`` to the subparsers ``sub``."""
-    from mintime.cli import add_car_options, ranged_arg
     cmd = sub.add_parser(
         "sensitivities", help="d(score)/d(value) for every numeric vehicle value",
         description="Solve the event once and rank every numeric vehicle value by the change "
@@ -504,15 +504,12 @@ def add_command(sub) -> None:
 
 def run(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> int:
     """``mintime sensitivities``: solve, differentiate, write, print."""
-    from mintime.events import run as runner
-    from tracks.events import get_event
-    from vehicle import model as vehicle_model
     event = get_event(args.event)
     spec = vehicle_model.load(args.vehicle)
     if args.compliant:
         spec = spec.with_values(compliance=True)
     out_dir = args.out if args.out is not None else Path("results") / f"{event.name}-sensitivities"
-    report.check_out_dir(out_dir, FILES)
+    files.check_out_dir(out_dir, FILES)
     result = runner.run(event, spec, args.intervals, None if args.quiet else stderr,
                         untimed_weight=args.untimed_weight)
     sens = compute(result, indirect=not args.no_indirect)

@@ -7,13 +7,15 @@ number of axes) and ``mintime sweep --report DIR`` (re-plots from the table).
 
 - Cases (:mod:`mintime.studies.sweep_case`) are keyed by the vehicle and tyre files' content, the
   overrides, the event and the options; each finished case is one row of ``DIR/sweep.sqlite``
-  (:mod:`mintime.studies.sweep_store`: why SQLite), committed as it arrives, with its ``summary.json``
+  (:mod:`mintime.studies.sweep_store`: why SQLite), committed as it arrives, with its
+  ``summary.json``
   (overrides and every effective value), ``channels.csv`` and ``warm.npz`` (the solution's
   primal and dual values) in ``DIR/cases/KEY/``.  Running
   the same command again solves only the keys missing from the table: a kill (Ctrl-C, kill -9)
   loses at most the cases in flight and never records one twice.
 - A case that does not converge is recorded as failed with IPOPT's status after one retry from
-  another first guess (:mod:`mintime.studies.sweep_worker`); it has no time and is not retried on resume.
+  another first guess (:mod:`mintime.studies.sweep_worker`); it has no time and is not retried on
+  resume.
 - Each case starts from the nearest solved case of the same structure (primal and dual values),
   whether this run or an earlier one solved it (its ``warm.npz``): a resumed or extended sweep
   starts warm.  A worker builds one problem per structure and re-solves it with the case's
@@ -46,11 +48,14 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from mintime.events import report
+from mintime import files
+from mintime.arguments import add_car_options
 from mintime.errors import InputError, SolveError
+from mintime.events import report
 from mintime.events.run import RunResult
-from mintime.studies.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesian, distance,
-                                event_identity, file_sha256, make_cases, parse_param)
+from mintime.studies.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesian,
+                                        distance, event_identity, file_sha256, make_cases,
+                                        parse_param)
 from mintime.studies.sweep_report import PLOT, TABLE, grid_times, plot, write_table
 from mintime.studies.sweep_store import FILE, Store
 from mintime.studies.sweep_worker import intervals_of, prepare, solve_case
@@ -362,7 +367,7 @@ def _record(store: Store, out_dir: Path, case: Case, spec: VehicleSpec, event: E
             np.savez(tmp / "warm.npz", structure=np.array(out["structure"]),
                      **{k: out["solution"].warm[k] for k in WARM_ARRAYS})
         return info
-    report.write_atomically(out_dir / CASES_DIR / case.key, fill, CASE_FILES)
+    files.write_atomically(out_dir / CASES_DIR / case.key, fill, CASE_FILES)
     last = out["attempts"][-1]
     row = {"key": case.key, "status": "solved" if out["solution"] is not None else "failed",
            "overrides": dict(case.overrides), "elapsed_time_s": out["elapsed_time_s"],
@@ -564,7 +569,7 @@ def sweep(event: str, spec: VehicleSpec | str | Path | None, params: dict[str, A
     workers = (os.cpu_count() or 1) if workers is None else workers
     if workers < 1:
         raise InputError(f"--workers {workers}: give at least 1")
-    with report.out_lock(out_dir):          # one sweep process per directory
+    with files.out_lock(out_dir):          # one sweep process per directory
         result, todo = _run_locked(out_dir, base, axes, cases, car, ev, workers, scheduler,
                                    progress)
     result.already = len(cases) - len(todo)
@@ -620,7 +625,6 @@ def _outputs(result: SweepResult, event_name: str) -> None:
 # ------------------------------------------------------------------------- command line
 def add_command(sub) -> None:
     """Add ``mintime sweep`` to the subparsers ``sub``."""
-    from mintime.cli import add_car_options
     sw = sub.add_parser(
         "sweep", help="solve an event over a grid of vehicle values (resumable, parallel)",
         description="Solve the event for every combination of the --param values, each case "

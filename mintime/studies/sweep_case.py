@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from mintime.errors import InputError
-from vehicle.parameters import VehicleSpec, _suggest
+from vehicle.parameters import VehicleSpec, closest
 
 KEY_VERSION = 1          # bump when the meaning of a case's fields changes
 MAX_CASES = 100_000      # a grid larger than this is a typo, not a study
@@ -177,7 +177,7 @@ def _typed(spec: VehicleSpec, name: str, items: list, where: str) -> tuple:
 
 def _check_name(spec: VehicleSpec, name: str, where: str) -> None:
     if name not in spec.params:
-        raise InputError(f"{where}: the vehicle has no value {name!r}{_suggest(name, spec.params)}"
+        raise InputError(f"{where}: the vehicle has no value {name!r}{closest(name, spec.params)}"
                          " (names as in the vehicle file, e.g. arb_front, cla, differential)")
 
 

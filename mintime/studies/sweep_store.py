@@ -20,6 +20,8 @@ import sqlite3
 from datetime import datetime
 from pathlib import Path
 
+from mintime.errors import InputError
+
 FILE = "sweep.sqlite"
 
 SCHEMA = """
@@ -57,7 +59,6 @@ class Store:
     def __init__(self, out_dir: Path, create: bool = True):
         path = Path(out_dir) / FILE
         if not create and not path.is_file():
-            from mintime.errors import InputError
             raise InputError(f"'{out_dir}' holds no sweep table ({FILE}); give the --out "
                              "directory of a mintime sweep")
         self.db = sqlite3.connect(path, timeout=30.0, isolation_level=None)

@@ -12,7 +12,8 @@ those of a built problem's car (:func:`_signature`) is solved on it without buil
 
 Starts: from a solved neighbour's primal and dual values (IPOPT's warm start with a small
 barrier; :data:`ocp.solve.WARM_IPOPT`) when the parent sends one of the same structure (and
-sizes), else cold from the case's own first guess (:func:`mintime.events.run.make_problem`).  A case that does not converge is
+sizes), else cold from the case's own first guess (:func:`mintime.events.run.make_problem`).  A
+case that does not converge is
 tried once more from a different first guess -- cold if the first start was warm, else the
 point-mass guess at 80 % of the friction -- and each attempt's IPOPT status is returned.
 """
@@ -28,8 +29,8 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from mintime.errors import InputError
-from mintime.events.run import (GUESS_MU, MAX_TIME_S, _guess, _mirror_check, default_intervals,
-                         lap_times, make_problem, score)
+from mintime.events.run import (GUESS_MU, MAX_TIME_S, default_intervals, initial_guess, lap_times,
+                                make_problem, mirror_check, score)
 from mintime.studies.sweep_case import Case, file_sha256
 from ocp.model import Model
 from ocp.solve import WARM_IPOPT, Solver
@@ -173,10 +174,11 @@ def _attempt(group: _Group, start: str, params: dict, warm: dict | None, event: 
         sol = group.warm.solve(params, warm=warm)
     else:
         mu = GUESS_MU * min(spec["lambda_mu_x"], spec["lambda_mu_y"])
-        problem.guess = _guess(event, spec, mu * (CAUTIOUS_MU if start == "cautious" else 1.0))
+        cautious = CAUTIOUS_MU if start == "cautious" else 1.0
+        problem.guess = initial_guess(event, spec, mu * cautious)
         sol = group.cold.solve(params)
     if sol.stats["success"] and event.mirror is not None:
-        sol = _mirror_check(event, problem, _WithParameters(group.cold, params), sol)
+        sol = mirror_check(event, problem, _WithParameters(group.cold, params), sol)
     return sol
 
 
