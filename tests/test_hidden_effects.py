@@ -13,7 +13,7 @@ issue's criteria, each asserted:
 
 The logs are short (3-16 s) so that the whole catalogue stays affordable on 2 cores (about 15 s
 a candidate, 40 s for the two that need a build of their own).  The stronger matrix, the same
-five logs for every candidate, is ``bench/hidden_effects.py`` (the README's table).
+five logs for every candidate, is ``bench/hidden_effects.py`` (the table in bench/README.md).
 
 ``XDIST_SPLIT``: these tests share nothing heavy, so a parallel run may spread them over its
 workers (``tests/conftest.py``).

@@ -2,7 +2,7 @@
 fallback strategy, the wall-clock guard and the reported build time.
 
 A handful of meshes only (the CI budget); the full sweeps from 80 to 260 intervals are
-``bench/bench_mesh.py FSG.yaml`` and ``bench/bench_mesh.py hairpin`` (figures in the README).
+``bench/bench_mesh.py FSG.yaml`` and ``bench/bench_mesh.py hairpin`` (figures in bench/README.md).
 """
 
 import io
