@@ -9,7 +9,7 @@ The logs are synthetic: the default car's minimum-time skid-pad run replayed by 
 time-domain model (:func:`mintime.fit.synth.model_run`, made once; the car of ``--hidden``
 values if given, e.g. ``--hidden cla=2.2`` as the shipped example logs), with sensor noise
 and offsets from fixed seeds (:func:`mintime.fit.synth.add_sensor_errors`). Every log is written
-with :func:`mintime.logs.read.write_log` to a temporary directory and read back with
+with :func:`mintime.logs.write.write_log` to a temporary directory and read back with
 :func:`mintime.logs.read.read_log`, as ``mintime correlate`` reads a file. Each case is then
 fitted against the default car with the default :class:`mintime.fit.correlate.Options`:
 
@@ -48,7 +48,9 @@ import numpy as np
 
 from mintime.fit import synth
 from mintime.fit.correlate import Correlation, Options, correlate
-from mintime.logs.read import Log, read_log, write_log
+from mintime.logs.channels import Log
+from mintime.logs.read import read_log
+from mintime.logs.write import write_log
 from vehicle.model import load
 from vehicle.parameters import VehicleSpec
 

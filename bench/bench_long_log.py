@@ -22,6 +22,7 @@ from pathlib import Path
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 
@@ -34,8 +35,8 @@ def main(argv=None) -> int:
                              duration=a.duration)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "steady_circle.csv"
-        logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                       [synth.NOTE])
+        write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
+                  [synth.NOTE])
         pieces = logs.read_log(path)
     dur = sum(p.t[-1] - p.t[0] for p in pieces)
     print(f"{synth.NOTE}\nsteady circle: {truth['duration_s']:.1f} s logged, {dur:.1f} s above "

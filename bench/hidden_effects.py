@@ -32,6 +32,7 @@ from pathlib import Path
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
 from vehicle.candidates import catalogue, changes, hidden_value
 
@@ -47,8 +48,8 @@ def make_logs(spec, overrides: dict, seed: int, folder: Path, runs=LOGS) -> list
     for k, (name, params) in enumerate(runs):
         log, _ = synth.synth(spec, name, overrides, True, seed + k, {}, **params)
         path = folder / f"{name}.csv"
-        logs.write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
-                       [synth.NOTE])
+        write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
+                  [synth.NOTE])
         out += logs.read_log(path)
     return out
 

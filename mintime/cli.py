@@ -32,7 +32,8 @@ from mintime.fit.correlate import BY_CHANNEL
 from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
 from mintime.fit.synth import (EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS,
                                parse_assignments)
-from mintime.logs.read import read_channel_map, read_log
+from mintime.logs.channel_map import read_channel_map
+from mintime.logs.read import read_log
 from mintime.studies import envelope, sensitivities, sweep
 from ocp.solve import FALLBACK_NAME
 from tracks.events import get_event

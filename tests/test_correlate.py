@@ -14,6 +14,7 @@ from mintime.errors import InputError
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.write import write_aim_csv, write_log, write_motec_csv
 from vehicle import model as vm
 
 XDIST_SPLIT = True   # a parallel run spreads these tests over its workers (tests/conftest.py)
@@ -48,7 +49,7 @@ def _log(tmp_path, run, seed, offsets=None, name="log"):
     """A synthetic log file written and read back through the log reader."""
     ch = synth.add_sensor_errors(run, np.random.default_rng(seed), True, offsets)
     path = tmp_path / f"{name}.csv"
-    logs.write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
+    write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
     return logs.read_log(path)
 
 
@@ -138,7 +139,7 @@ def test_logger_exports_give_the_same_fit(tmp_path, spec, runs):
     within 2 % (the rounding adds a little noise)."""
     plain = _log(tmp_path, runs["acceleration"], seed=4, offsets={"ay": 0.2})
     ref = cor.correlate(spec, plain)
-    for writer, name in ((logs.write_motec_csv, "motec"), (logs.write_aim_csv, "aim")):
+    for writer, name in ((write_motec_csv, "motec"), (write_aim_csv, "aim")):
         path = tmp_path / f"{name}.csv"
         writer(path, plain[0], tyre_radius=spec["tyre_radius"])
         got = cor.correlate(spec, logs.read_log(path, tyre_radius=spec["tyre_radius"]))

@@ -17,6 +17,8 @@ from mintime.cli import main
 from mintime.fit import significance, synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.channels import Log
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 XDIST_SPLIT = True
@@ -31,7 +33,7 @@ def spec():
 
 def _write(tmp_path, ch, name):
     path = tmp_path / f"{name}.csv"
-    logs.write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
+    write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
     return path
 
 
@@ -118,7 +120,7 @@ def test_input_steps_get_mesh_nodes_and_their_sigma_its_resolution():
     the spread of a variance estimate from 500 samples is ~6 %)."""
     t = np.arange(0.0, 5.0, 0.01)
     thr = np.where(t < 2.503, 1.0, 0.0)
-    log = logs.Log(name="x", path=None, t=t, units={}, source_format="mintime",
+    log = Log(name="x", path=None, t=t, units={}, source_format="mintime",
                    channels={"speed": 10 + t, "throttle": thr,
                              "steering_wheel_angle": np.zeros_like(t)}, sample_rate=100.0)
     nodes = cor.mesh_samples(log, 4, {"throttle": 1e-3})

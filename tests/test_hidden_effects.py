@@ -24,6 +24,7 @@ import pytest
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
 from vehicle.candidates import catalogue, changes, hidden_value
 
@@ -39,8 +40,8 @@ def _logs(tmp_path, spec, cand, truth: float, seed: int) -> list:
         log, _ = synth.synth(spec, manoeuvre, changes(spec, cand, truth), True, seed + k, {},
                              **options)
         path = tmp_path / f"{manoeuvre}_{k}.csv"
-        logs.write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
-                       [synth.NOTE])
+        write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
+                  [synth.NOTE])
         pieces += logs.read_log(path)
     return pieces
 

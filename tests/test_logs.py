@@ -15,14 +15,17 @@ import numpy as np
 import pytest
 
 from mintime.errors import InputError
-from mintime.logs import read as logs
-from mintime.logs.read import (CHANNELS, Log, LogWarning, read_channel_map, read_log,
-                               write_aim_csv, write_log, write_motec_csv)
+from mintime.logs.channels import ALIASES, WHEELS, _ALIAS_LOOKUP, _name_key
+from mintime.logs.write import LOGGER_NAMES
+from mintime.logs.channel_map import read_channel_map
+from mintime.logs.channels import CHANNELS, Log, LogWarning
+from mintime.logs.read import read_log
+from mintime.logs.write import write_aim_csv, write_log, write_motec_csv
 
 G = 9.81  # m/s^2, the g the project uses (vehicle.context.G)
 RATE = 100.0  # Hz
 RADIUS = 0.2  # m, tyre radius for linear wheel speeds
-clean = pytest.mark.filterwarnings("error::mintime.logs.read.LogWarning")
+clean = pytest.mark.filterwarnings("error::mintime.logs.channels.LogWarning")
 
 
 def run(duration: float = 5.0, rate: float = RATE, t0: float = 0.0):
@@ -39,8 +42,8 @@ def full_run(duration: float = 4.0):
     """Every mintime channel, plausible values."""
     t, ch = run(duration)
     ch.update({f"wheel_speed_{w}": (ch["speed"] + 0.1 * k * np.sin(t)) / RADIUS
-               for k, w in enumerate(logs.WHEELS)})
-    ch.update({f"suspension_travel_{w}": 0.01 * np.sin(t + k) for k, w in enumerate(logs.WHEELS)})
+               for k, w in enumerate(WHEELS)})
+    ch.update({f"suspension_travel_{w}": 0.01 * np.sin(t + k) for k, w in enumerate(WHEELS)})
     ch.update({"x": 12 * t, "y": np.sin(0.2 * t), "motor_torque": 80 + 60 * np.sin(t),
                "brake_pressure_front": 2e6 + 1e6 * np.sin(t),
                "brake_pressure_rear": 1e6 + 5e5 * np.sin(t), "roll_rate": 0.1 * np.sin(t),
@@ -102,7 +105,7 @@ LOGGER_TOL = {"s": 5e-4, "km/h": 0.5e-4 / 3.6, "g": 0.5e-5 * G, "deg": 0.5e-4 * 
 
 
 def logger_tolerance(channel: str, wheel_unit: str) -> float:
-    unit = logs.LOGGER_NAMES[channel][2]
+    unit = LOGGER_NAMES[channel][2]
     if channel.startswith("wheel_speed_"):
         return LOGGER_TOL["km/h"] / RADIUS if wheel_unit == "km/h" else LOGGER_TOL["rpm"]
     return LOGGER_TOL[unit]
@@ -129,7 +132,7 @@ def test_logger_export_round_trip(tmp_path, writer, fmt, radius, wheel_unit):
         np.testing.assert_allclose(back.channels[c], v, rtol=0,
                                    atol=logger_tolerance(c, wheel_unit) * 1.001, err_msg=c)
     which = 0 if fmt == "motec" else 1
-    assert back.column_names["speed"] == logs.LOGGER_NAMES["speed"][which]
+    assert back.column_names["speed"] == LOGGER_NAMES["speed"][which]
 
 
 @clean
@@ -342,14 +345,14 @@ def test_two_columns_for_one_channel_warn_and_the_earlier_alias_wins(tmp_path):
 def test_alias_table_is_consistent():
     """No alias names two channels, every alias targets a channel, the writers' names read back."""
     seen = {}
-    for channel, names in logs.ALIASES.items():
+    for channel, names in ALIASES.items():
         assert channel in CHANNELS
         for name in names:
-            key = logs._name_key(name)
+            key = _name_key(name)
             assert seen.setdefault(key, channel) == channel, (name, channel, seen[key])
-    for channel, (motec, aim, unit) in logs.LOGGER_NAMES.items():
+    for channel, (motec, aim, unit) in LOGGER_NAMES.items():
         for name in (motec, aim):
-            assert logs._ALIAS_LOOKUP[logs._name_key(name)][0] == channel, name
+            assert _ALIAS_LOOKUP[_name_key(name)][0] == channel, name
     assert "gpslatitude" not in seen and "gpslongitude" not in seen
 
 

@@ -12,7 +12,7 @@ targets, nested tables, huge integers, bad TOML; paths that are missing, directo
 
 The invariant (:func:`check_outcome`): ``read_log`` either
 
-- returns a non-empty list of :class:`~mintime.logs.read.Log`, each on a finite, strictly
+- returns a non-empty list of :class:`~mintime.logs.channels.Log`, each on a finite, strictly
 increasing,
   uniform time grid (steps equal to 1e-9 of the step plus four float spacings of the largest
   time: the grid is ``t0 + k * step``) lasting at least ``min_duration``, with the required
@@ -61,9 +61,14 @@ from hypothesis import event, given
 from hypothesis import strategies as st
 
 from mintime.errors import InputError
-from mintime.logs import read as logs
-from mintime.logs.read import (CHANNELS, Log, read_channel_map, read_log, write_aim_csv, write_log,
-                               write_motec_csv)
+from mintime.logs.channels import ALIASES, UNITS, WHEELS, _KIND, LogWarning, _name_key, _si_factor
+from mintime.logs.checks import PLAUSIBLE, POSITION_MAX, SIDESLIP_MAX, WHEEL_SPEED_MAX
+from mintime.logs.csv_tables import _split_header
+from mintime.logs.write import LOGGER_NAMES
+from mintime.logs.channel_map import read_channel_map
+from mintime.logs.channels import CHANNELS, Log
+from mintime.logs.read import read_log
+from mintime.logs.write import write_aim_csv, write_log, write_motec_csv
 
 import _properties
 from _properties import TIME_LIMIT, skip_unless_fuzz, time_limit
@@ -91,13 +96,13 @@ REQUIRED_ONE_OF = ("ay", "yaw_rate")
 def _peak_limit(channel: str) -> float:
     """The largest magnitude the reader accepts for a channel (its own limits), inf if none."""
     if channel.startswith("wheel_speed_"):
-        return logs.WHEEL_SPEED_MAX
+        return WHEEL_SPEED_MAX
     if channel == "sideslip":
-        return logs.SIDESLIP_MAX
+        return SIDESLIP_MAX
     if channel in ("x", "y"):
-        return logs.POSITION_MAX
-    kind = logs._KIND[channel]
-    return logs.PLAUSIBLE[kind][0] if kind in logs.PLAUSIBLE else math.inf
+        return POSITION_MAX
+    kind = _KIND[channel]
+    return PLAUSIBLE[kind][0] if kind in PLAUSIBLE else math.inf
 
 
 def check_logs(result: Any, min_duration: float = 1.0) -> None:
@@ -143,7 +148,7 @@ def check_outcome(read: Callable[[], list[Log]], names: tuple[str, ...],
     an overflow or an invalid operation inside the reader is found where it happens.
     """
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", logs.LogWarning)
+        warnings.simplefilter("ignore", LogWarning)
         warnings.simplefilter("error", RuntimeWarning)
         try:
             with time_limit(limit):
@@ -182,9 +187,9 @@ def base_channels(duration: float, rate: float, full: bool) -> tuple[np.ndarray,
                    "motor_torque": 80 + 60 * np.sin(t), "x": 12 * t, "y": np.sin(0.2 * t),
                    "sideslip": 0.04 * np.sin(0.9 * t), "roll_rate": 0.1 * np.sin(t)})
         ch.update({f"wheel_speed_{w}": (ch["speed"] + 0.1 * k * np.sin(t)) / RADIUS
-                   for k, w in enumerate(logs.WHEELS)})
+                   for k, w in enumerate(WHEELS)})
         ch.update({f"suspension_travel_{w}": 0.01 * np.sin(t + k)
-                   for k, w in enumerate(logs.WHEELS)})
+                   for k, w in enumerate(WHEELS)})
     return t, ch
 
 
@@ -216,7 +221,7 @@ def _parse_mintime(text: str, fmt: str, meaning: list[str | None]) -> Doc:
     lines = text.splitlines()
     comments = [ln for ln in lines if ln.startswith("#")]
     header, *data = [ln for ln in lines if not ln.startswith("#")]
-    split = [logs._split_header(c) for c in header.split(",")]
+    split = [_split_header(c) for c in header.split(",")]
     return Doc(fmt, comments, [], [n for n, _ in split], [u for _, u in split], meaning,
                [r.split(",") for r in data])
 
@@ -308,7 +313,7 @@ def render(doc: Doc, style: Style = Style()) -> bytes:
 
 
 def _time_column(doc: Doc) -> int | None:
-    keys = [logs._name_key(n) for n in doc.names]
+    keys = [_name_key(n) for n in doc.names]
     return keys.index("time") if "time" in keys else None
 
 
@@ -536,11 +541,11 @@ GARBAGE_CELLS = ["", " ", "nan", "NaN", "inf", "-inf", "Infinity", "1e400", "-1e
                  "-1.7e308", "5e-324", "0", "-0", "ERR", "---", "#N/A", "null", "1,5", "1.5.5",
                  "0x10", "1_000", "１２", "٣", "1e", "e5", "+", "-", '"', '""', "'", "\\", "[",
                  "[km/h]", "é", "\ufeff", "\x00", "\t", "\r", "\n", "a\nb", "\x85", "\u2028"]
-UNITS = sorted({u for table in logs.UNITS.values() for u in table} | {
+UNITS = sorted({u for table in UNITS.values() for u in table} | {
     "", " ", "kph", "G", "°", "°C", "#", "furlong", "knots", "[", "]", "g/s", "%%", "1/s",
     "deg/s/s", "m/s^3", "ms", "µs", "h", "km/h ", "K", "\x00"})
-NAMES = sorted({*CHANNELS, *(a for names in logs.ALIASES.values() for a in names),
-                *(n for row in logs.LOGGER_NAMES.values() for n in row[:2]), "", " ", "Time",
+NAMES = sorted({*CHANNELS, *(a for names in ALIASES.values() for a in names),
+                *(n for row in LOGGER_NAMES.values() for n in row[:2]), "", " ", "Time",
                 "GPS Latitude", "Lap Number", "Sensor 7", "time [s]", "speed [", "x]", "[]"})
 
 
@@ -912,9 +917,9 @@ def mdf_cases(draw: st.DrawFn) -> Case:
         st.booleans())]
     signals, details = [], []
     for c in used:
-        motec, _, unit = logs.LOGGER_NAMES[c]
+        motec, _, unit = LOGGER_NAMES[c]
         unit = "rpm" if c.startswith("wheel_speed_") else unit
-        factor = logs._si_factor(c, unit, None, c)
+        factor = _si_factor(c, unit, None, c)
         name, written_unit = motec, unit  # one in ten renamed, one in ten another unit
         if draw(st.integers(0, 9)) == 0:
             name = draw(st.sampled_from([n for n in NAMES if n.strip()]))  # asammdf: no ''
@@ -1014,7 +1019,7 @@ def harmless_variants(draw: st.DrawFn) -> tuple[str, Doc, Doc, Style, list[str]]
 
 def _read_quietly(path: Path, **kw: Any) -> list[Log]:
     with warnings.catch_warnings(), time_limit(TIME_LIMIT):
-        warnings.simplefilter("ignore", logs.LogWarning)
+        warnings.simplefilter("ignore", LogWarning)
         return read_log(path, **kw)
 
 
@@ -1045,7 +1050,7 @@ def test_the_unmutated_bases_read_back(fmt, full):
                 assert check_outcome(lambda: read_log(log_arg), names) == "result"
                 [log] = read_log(log_arg)
             _, ch = base_channels(duration, rate, full)
-            expected = set(ch) - ({f"wheel_speed_{w}" for w in logs.WHEELS} if fmt in (
+            expected = set(ch) - ({f"wheel_speed_{w}" for w in WHEELS} if fmt in (
                 "motec", "aim") else set())  # rpm without a tyre radius: still rad/s
             assert expected <= set(log.channels)
 
@@ -1331,7 +1336,7 @@ def test_spaces_inside_a_header_cell_are_read_in_linear_time(tmp_path):
     doc.rows = [r[:4] + ["1"] * 4 for r in doc.rows]
     (tmp_path / "s.csv").write_bytes(render(doc))
     with time_limit(10), warnings.catch_warnings():
-        warnings.simplefilter("ignore", logs.LogWarning)
+        warnings.simplefilter("ignore", LogWarning)
         assert read_log(tmp_path / "s.csv")[0].column_names["speed"] == "speed"
 
 
@@ -1342,7 +1347,7 @@ def test_times_too_large_for_their_resolution(tmp_path):
     Time("offset", 1e14).apply(doc)
     (tmp_path / "big.csv").write_bytes(render(doc))
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", logs.LogWarning)
+        warnings.simplefilter("ignore", LogWarning)
         with pytest.raises(InputError, match=r"big\.csv: times as large as 1e\+14 s are held to "
                                              r"only 0\.0156 s \(double precision\).*the time "
                                              r"column is not seconds of the run"):

@@ -11,6 +11,7 @@ import pytest
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 pytestmark = pytest.mark.slow
@@ -25,8 +26,8 @@ def pieces(tmp_path_factory):
     log, truth = synth.synth(spec, "steady_circle", {}, True, 1, {"ay": OFFSET_AY}, ramp=0.12)
     assert truth["duration_s"] >= 60.0
     path = tmp_path_factory.mktemp("long") / "circle.csv"
-    logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                   [synth.NOTE])
+    write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
+              [synth.NOTE])
     return spec, logs.read_log(path)
 
 

@@ -21,6 +21,8 @@ from mintime.cli import main
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.logs import read as logs
+from mintime.logs.channels import LogWarning
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 TRUE_CRR = 0.015           # realistic rolling-resistance coefficient (candidate's 'realistic')
@@ -198,8 +200,8 @@ def _synthetic(tmp_path, spec, hidden, runs, name=None, **kw):
                              mass_error=kw.get("mass_error", 0.0), jitter=kw.get("jitter", 0.0),
                              model_extra=kw.get("model_extra"), **params)
         path = tmp_path / f"{name or f'{manoeuvre}_{seed}'}.csv"
-        logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                       [synth.NOTE])
+        write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
+                  [synth.NOTE])
         out.append(path)
     return out
 
@@ -302,7 +304,7 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tm
                        offsets={"ax": 0.1, "yaw_rate": 0.004,
                                 "steering_wheel_angle": np.radians(0.5)},
                        mass_error=1.5, jitter=0.001)
-    with pytest.warns(logs.LogWarning, match="sampling is uneven"):
+    with pytest.warns(LogWarning, match="sampling is uneven"):
         pieces = logs.read_log(paths[0])
     c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False, refit=1))
     top = c.candidates[0]

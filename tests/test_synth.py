@@ -20,7 +20,8 @@ from mintime.cli import main
 from mintime.errors import InputError
 from mintime.events import manoeuvres
 from mintime.fit import synth
-from mintime.logs.read import LogWarning, read_log
+from mintime.logs.channels import LogWarning
+from mintime.logs.read import read_log
 from vehicle.context import G
 from vehicle.model import build_vehicle, load
 from vehicle.tyre import MagicFormula, read_tir

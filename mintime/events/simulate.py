@@ -20,7 +20,7 @@ import numpy as np
 
 from mintime.errors import InputError
 from mintime.files import write_atomically
-from mintime.logs.read import write_log
+from mintime.logs.write import write_log
 from ocp.model import Model
 from ocp.simulate import SimulationError, add_planar_pose, simulate
 from tracks.loaders import read_text_file

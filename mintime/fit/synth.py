@@ -43,7 +43,7 @@ from mintime.events import simulate as sim
 from mintime.events.manoeuvres import DRIVEN, describe, drive
 from mintime.events.simulate import NOTE, SOURCE
 from mintime.files import write_atomically
-from mintime.logs.read import write_log
+from mintime.logs.write import write_log
 from tracks.events import get_event
 from vehicle.context import suggest
 from vehicle.model import build_vehicle
