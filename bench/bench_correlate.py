@@ -11,7 +11,7 @@ values if given, e.g. ``--hidden cla=2.2`` as the shipped example logs), with se
 and offsets from fixed seeds (:func:`mintime.fit.synth.add_sensor_errors`). Every log is written
 with :func:`mintime.logs.write.write_log` to a temporary directory and read back with
 :func:`mintime.logs.read.read_log`, as ``mintime correlate`` reads a file. Each case is then
-fitted against the default car with the default :class:`mintime.fit.correlate.Options`:
+fitted against the default car with the default :class:`mintime.fit.options.Options`:
 
 - ``one log``: the skid-pad log at 100 Hz (21.5 s: entry, four laps, exit);
 - ``six logs``: six skid-pad logs with their own seeds and sensor offsets fitted together
@@ -47,7 +47,9 @@ import casadi as ca
 import numpy as np
 
 from mintime.fit import synth
-from mintime.fit.correlate import Correlation, Options, correlate
+from mintime.fit.correlate import correlate
+from mintime.fit.options import Options
+from mintime.fit.result import Correlation
 from mintime.logs.channels import Log
 from mintime.logs.read import read_log
 from mintime.logs.write import write_log

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
 from mintime.logs import read as logs
 from mintime.logs.write import write_log
 from vehicle import model as vm
@@ -44,7 +45,7 @@ def main(argv=None) -> int:
     fits = {}
     for degree in (3, 4):
         t0 = time.perf_counter()
-        c = cor.correlate(spec, pieces, cor.Options(degree=degree))
+        c = cor.correlate(spec, pieces, Options(degree=degree))
         wall = time.perf_counter() - t0
         st = c.fit.stats
         offs = {k.split(":")[1]: (v, c.fit.stderr(k)) for k, v in c.fit.estimates.items()}

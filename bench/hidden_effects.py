@@ -31,6 +31,7 @@ from pathlib import Path
 
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
 from mintime.logs import read as logs
 from mintime.logs.write import write_log
 from vehicle import model as vm
@@ -64,7 +65,7 @@ def one(spec, cand, seed: int, shown: bool = False) -> dict:
         t0 = time.perf_counter()
         pieces = make_logs(spec, hidden, seed, Path(tmp), cand.shown_by if shown else LOGS)
         t_synth = time.perf_counter() - t0
-        c = cor.correlate(spec, pieces, cor.Options(
+        c = cor.correlate(spec, pieces, Options(
             candidates=True, own=(cand.name,) if cand.own_build else (),
             **({"refit": 1, "separate": False} if shown else {})))
     names = [r["name"] for r in c.candidates]

@@ -28,8 +28,10 @@ from mintime.events.manoeuvres import PARAMS
 from mintime.events.run import RunResult
 from mintime.fit import correlate_report, synth
 from mintime.fit import correlate as cor
-from mintime.fit.correlate import BY_CHANNEL
 from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
+from mintime.fit.observations import BY_CHANNEL
+from mintime.fit.options import REFIT_TOP, Options
+from mintime.fit.result import FitNotConverged
 from mintime.fit.synth import (EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS,
                                parse_assignments)
 from mintime.logs.channel_map import read_channel_map
@@ -470,14 +472,14 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
     for k, v in sigma.items():
         if not isinstance(v, float):
             raise InputError(f"--sigma {k}={v!r} must be a number [SI]")
-    options = cor.Options(mesh_rate=args.mesh_rate, min_speed=args.min_speed,
-                          threshold=args.threshold, min_duration=args.min_duration,
-                          sigma=sigma, offsets=not args.no_offsets,
-                          offset_prior=synth_assign(args.offset_prior, "--offset-prior"),
-                          candidates=args.rank or args.add is not None or bool(args.own),
-                          add=args.add, own=tuple(args.own),
-                          # --add alone refits only that effect; --rank refits the top ones
-                          refit=0 if args.add and not args.rank else cor.REFIT_TOP)
+    options = Options(mesh_rate=args.mesh_rate, min_speed=args.min_speed,
+                      threshold=args.threshold, min_duration=args.min_duration,
+                      sigma=sigma, offsets=not args.no_offsets,
+                      offset_prior=synth_assign(args.offset_prior, "--offset-prior"),
+                      candidates=args.rank or args.add is not None or bool(args.own),
+                      add=args.add, own=tuple(args.own),
+                      # --add alone refits only that effect; --rank refits the top ones
+                      refit=0 if args.add and not args.rank else REFIT_TOP)
     options.check()
     options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"
@@ -487,7 +489,7 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
             read_log(path, channel_map=cmap, tyre_radius=spec["tyre_radius"])]
     try:
         corr = cor.correlate(spec, logs, options, None if args.quiet else stderr)
-    except cor.FitNotConverged as exc:      # what the last iterate shows, flagged, then exit 3
+    except FitNotConverged as exc:      # what the last iterate shows, flagged, then exit 3
         print("NOT CONVERGED: the figures below are IPOPT's last iterate, not a result\n" +
               format_correlation(exc.corr, spec, None), file=stdout)
         raise

@@ -13,6 +13,8 @@ from mintime.cli import main
 from mintime.errors import InputError
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
+from mintime.fit.problem import estimate_sigma, moving_pieces
 from mintime.logs import read as logs
 from mintime.logs.write import write_aim_csv, write_log, write_motec_csv
 from vehicle import model as vm
@@ -58,7 +60,7 @@ def test_noise_estimate_recovers_white_noise():
     (2000 samples: the MAD's relative standard error is ~2 %)."""
     t = np.arange(0.0, 20.0, 0.01)
     x = 3.0 * np.sin(0.7 * t) + np.random.default_rng(0).normal(0.0, 0.15, t.shape)
-    assert cor.estimate_sigma(x, 1e-6) == pytest.approx(0.15, rel=0.05)
+    assert estimate_sigma(x, 1e-6) == pytest.approx(0.15, rel=0.05)
 
 
 def test_own_run_fits_to_the_noise(tmp_path, spec, runs):
@@ -104,7 +106,7 @@ def test_own_skidpad_with_gyros_fits_to_the_noise_on_50_hz_nodes(tmp_path, spec)
     rate within 0.85-1.1 sigma (1.11 on 25 Hz nodes) and no failing stretch.  Long (a minute
     on 2 cores): ``pytest -m long`` or ``MINTIME_LONG=1``."""
     run = synth.model_run(spec, "skidpad", gyros=True)
-    c = cor.correlate(spec, _log(tmp_path, run, seed=3, name="gyros"), cor.Options(mesh_rate=50))
+    c = cor.correlate(spec, _log(tmp_path, run, seed=3, name="gyros"), Options(mesh_rate=50))
     assert c.mesh["gyros"]["mesh_rate_hz"] == 50.0
     assert c.fit.chi2_per_dof < 1.0 + 3.0 * np.sqrt(2.0 / c.fit.dof)
     assert 0.85 < c.channels["roll_rate"]["rms_over_sigma"] < 1.1
@@ -155,8 +157,8 @@ def test_fit_is_converged_in_the_discretisation(tmp_path, spec, runs):
     agree within a tenth of their standard error and chi^2 within 2 %, so the discretisation
     error of the fit is well below the noise."""
     log = _log(tmp_path, runs["acceleration"], seed=5, offsets={"ay": 0.3})
-    a = cor.correlate(spec, log, cor.Options())
-    b = cor.correlate(spec, log, cor.Options(degree=4))
+    a = cor.correlate(spec, log, Options())
+    b = cor.correlate(spec, log, Options(degree=4))
     assert a.mesh["log"]["mesh_rate_hz"] == 25.0 and b.fit.n_residuals == a.fit.n_residuals
     assert b.fit.chi2 == pytest.approx(a.fit.chi2, rel=0.02)
     for k, v in a.fit.estimates.items():
@@ -180,7 +182,7 @@ def test_standing_parts_are_not_fitted(tmp_path, spec, runs):
     """The acceleration run starts from rest: the fit starts where the speed first exceeds
     --min-speed (5 m/s, at about 0.5 s), and a log that never does is refused."""
     log = _log(tmp_path, runs["acceleration"], seed=8)
-    pieces = cor.moving_pieces(log[0], 5.0)
+    pieces = moving_pieces(log[0], 5.0)
     assert len(pieces) == 1 and 0.3 < pieces[0].t[0] < 0.8
     slow = dataclasses.replace(log[0], channels={**log[0].channels,
                                                  "speed": 0.5 * np.ones_like(log[0].t)})
@@ -200,7 +202,7 @@ def test_bad_options(tmp_path, spec, runs, opt, match):
     """Options out of range are input errors naming the option and the allowed range."""
     log = _log(tmp_path, runs["acceleration"], seed=9)
     with pytest.raises(InputError, match=match):
-        cor.correlate(spec, log, cor.Options(**opt))
+        cor.correlate(spec, log, Options(**opt))
 
 
 def test_cli_synth_then_correlate(tmp_path, capsys):
@@ -274,7 +276,7 @@ def test_simulate_out_round_trip(tmp_path, capsys, runs):
     log = logs.read_log(tmp_path / "sim" / "rigid.csv")
     assert "SYNTHETIC" in log[0].comments[0]
     sigma = {k: synth.NOISE[k] for k in synth.NOISE}
-    c = cor.correlate(vm.load(None), log, cor.Options(sigma=sigma, offsets=False))
+    c = cor.correlate(vm.load(None), log, Options(sigma=sigma, offsets=False))
     assert c.channels["speed"]["rms_over_sigma"] < 0.2
     assert c.channels["ay"]["rms_over_sigma"] < 0.2
 
@@ -287,7 +289,7 @@ def test_hidden_downforce_ranks_first(spec):
     ranking says so."""
     from pathlib import Path
     path = Path(__file__).parents[1] / "notebooks" / "data" / "acceleration_synthetic.csv"
-    c = cor.correlate(spec, logs.read_log(path), cor.Options(candidates=True))
+    c = cor.correlate(spec, logs.read_log(path), Options(candidates=True))
     top = c.candidates[0]
     assert top["name"] == "downforce" and top["parameter"] == "cla"
     assert top["magnitude_one_step"] == pytest.approx(2.2, rel=0.15)

@@ -16,6 +16,9 @@ import pytest
 from mintime.cli import main
 from mintime.fit import significance, synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
+from mintime.fit.problem import input_sigma, mesh_samples, quantum
+from mintime.fit.result import FitNotConverged
 from mintime.logs import read as logs
 from mintime.logs.channels import Log
 from mintime.logs.write import write_log
@@ -123,17 +126,17 @@ def test_input_steps_get_mesh_nodes_and_their_sigma_its_resolution():
     log = Log(name="x", path=None, t=t, units={}, source_format="mintime",
                    channels={"speed": 10 + t, "throttle": thr,
                              "steering_wheel_angle": np.zeros_like(t)}, sample_rate=100.0)
-    nodes = cor.mesh_samples(log, 4, {"throttle": 1e-3})
+    nodes = mesh_samples(log, 4, {"throttle": 1e-3})
     i = int(np.flatnonzero(np.diff(thr))[0])
     assert {i, i + 1} <= set(nodes.tolist())
-    assert cor.input_sigma(thr, nodes, 0.0, 1e-3) == pytest.approx(1e-3)   # followed exactly
+    assert input_sigma(thr, nodes, 0.0, 1e-3) == pytest.approx(1e-3)   # followed exactly
     q = 1.0 / 255.0
     ramp = np.round(np.clip(0.3 * t, 0, 1) / q) * q
-    assert cor.quantum(ramp) == pytest.approx(q, rel=1e-9)
-    assert cor.input_sigma(ramp, np.arange(0, len(t), 4), 0.0, 1e-3) >= q / np.sqrt(12)
+    assert quantum(ramp) == pytest.approx(q, rel=1e-9)
+    assert input_sigma(ramp, np.arange(0, len(t), 4), 0.0, 1e-3) >= q / np.sqrt(12)
     rng = np.random.default_rng(0)
     smooth = 0.5 + 0.3 * np.sin(t) + rng.normal(0.0, 0.01, t.shape)
-    assert cor.input_sigma(smooth, np.arange(0, len(t), 4), 0.01, 1e-3) == \
+    assert input_sigma(smooth, np.arange(0, len(t), 4), 0.01, 1e-3) == \
         pytest.approx(0.01, rel=0.1)
 
 
@@ -209,7 +212,7 @@ def test_a_fit_that_does_not_converge_names_the_log_and_exits_3(tmp_path, spec, 
     and the stretches, the printed table is flagged NOT CONVERGED, the exit code is 3 and no
     result directory is written."""
     acc = _log(tmp_path, spec, "acceleration", seed=1, name="the_acceleration")
-    with pytest.raises(cor.FitNotConverged, match="the_acceleration.*Maximum_Iterations"):
+    with pytest.raises(FitNotConverged, match="the_acceleration.*Maximum_Iterations"):
         cor.correlate(spec, logs.read_log(acc), ipopt={"max_iter": 3})
     from ocp import solve
     monkeypatch.setitem(solve.DEFAULT_IPOPT, "max_iter", 3)
@@ -229,7 +232,7 @@ def test_a_null_car_whose_logs_misfit_one_channel_gives_no_finding(tmp_path, spe
     paths = [_log(tmp_path, spec, "acceleration", seed=11, scale={"motor_torque": 1.02}),
              _log(tmp_path, spec, "braking", seed=12, speed=20.0, scale={"motor_torque": 1.02})]
     c = cor.correlate(spec, [lg for p in paths for lg in logs.read_log(p)],
-                      cor.Options(candidates=True, separate=False))
+                      Options(candidates=True, separate=False))
     assert c.fit.chi2_per_dof > 1.3
     assert c.verdict["effect"] is None, c.verdict["text"]
 
@@ -291,6 +294,6 @@ def test_the_whole_test_day_fits_and_ranks_nothing_on_a_null_car(tmp_path, spec)
     for k, (man, opts) in enumerate(DAY):
         path, _ = _synth_log(tmp_path, spec, man, 40 + k, name=f"day_{k}_{man}", **opts)
         pieces += logs.read_log(path)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
     _check_at_the_noise(c)
     assert c.verdict["effect"] is None, c.verdict["text"]

@@ -275,7 +275,7 @@ def test_an_input_on_its_bound_is_unbiased_only_with_the_bound_widened():
     the mean fitted s sits ~0.4 sigma low (half-normal mean sqrt(2/pi)/2 ~ 0.40 sigma for a
     node on its own; the dynamics pool neighbours, so more than 0.15 sigma is asserted), and k
     is biased (here: more than 3 of its standard errors).  With the bound widened by 6 sigma
-    (``mintime.fit.correlate.widened_bounds``' rule) the mean is within 0.1 sigma of 1 and k within
+    (``mintime.fit.problem.widened_bounds``' rule) the mean is within 0.1 sigma of 1 and k within
     3 standard errors of the truth."""
     t = np.linspace(0.0, 4.0, 161)
     rng = np.random.default_rng(3)

@@ -23,6 +23,7 @@ import pytest
 
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
 from mintime.logs import read as logs
 from mintime.logs.write import write_log
 from vehicle import model as vm
@@ -66,8 +67,8 @@ def test_a_hidden_effect_ranks_first_and_is_refitted_to_the_noise(tmp_path, name
     cand = CANDIDATES[name]
     truth = hidden_value(spec, cand)
     c = cor.correlate(spec, _logs(tmp_path, spec, cand, truth, seed=100),
-                      cor.Options(candidates=True, separate=False, refit=1,
-                                  own=(name,) if cand.own_build else ()))
+                      Options(candidates=True, separate=False, refit=1,
+                              own=(name,) if cand.own_build else ()))
     ranked = [r["name"] for r in c.candidates]
     assert ranked[0] == name, ranked[:3]
     fit = c.candidates[0]["refit"]

@@ -10,6 +10,7 @@ import pytest
 
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import Options
 from mintime.logs import read as logs
 from mintime.logs.write import write_log
 from vehicle import model as vm
@@ -35,7 +36,7 @@ def pieces(tmp_path_factory):
 def fits(pieces):
     """The fit at the default discretisation (Radau degree 3 on 25 Hz nodes) and at degree 4."""
     spec, p = pieces
-    return {d: cor.correlate(spec, p, cor.Options(degree=d)) for d in (3, 4)}
+    return {d: cor.correlate(spec, p, Options(degree=d)) for d in (3, 4)}
 
 
 def test_a_log_longer_than_a_lap_fits_in_one_problem(fits):

@@ -20,6 +20,7 @@ import pytest
 from mintime.cli import main
 from mintime.fit import synth
 from mintime.fit import correlate as cor
+from mintime.fit.options import REFIT_TOP, Options
 from mintime.logs import read as logs
 from mintime.logs.channels import LogWarning
 from mintime.logs.write import write_log
@@ -49,7 +50,7 @@ def test_no_hidden_effect_gives_no_significant_candidate(tmp_path, spec):
     paths = [_log_file(tmp_path, spec, "coastdown", {}, 3, speed=22.0, end_speed=14.0),
              _log_file(tmp_path, spec, "braking", {}, 4, speed=20.0)]
     c = cor.correlate(spec, [p for f in paths for p in logs.read_log(f)],
-                      cor.Options(candidates=True))
+                      Options(candidates=True))
     assert c.verdict["effect"] is None, c.verdict["text"]
     assert c.verdict["text"].startswith("no effect explains")
     for r in c.candidates:
@@ -83,7 +84,7 @@ def test_hidden_rolling_resistance_is_found_added_and_then_none_is_left(tmp_path
     assert "SYNTHETIC" in text
     again = vm.load(fitted)
     assert again["rolling_resistance_coefficient"] == pytest.approx(added["magnitude"])
-    c = cor.correlate(again, logs.read_log(log), cor.Options(candidates=True))
+    c = cor.correlate(again, logs.read_log(log), Options(candidates=True))
     assert c.verdict["effect"] is None, c.verdict["text"]
 
 
@@ -102,7 +103,7 @@ def test_look_alikes_are_flagged_and_the_separating_manoeuvre_separates_them(tmp
                                                  ("step_steer", {"duration": 4.0})))
     hidden = {"cda": 1.8}
     short = _log_file(tmp_path, spec, "coastdown", hidden, 6, speed=22.0, end_speed=20.0)
-    c = cor.correlate(spec, logs.read_log(short), cor.Options(candidates=True))
+    c = cor.correlate(spec, logs.read_log(short), Options(candidates=True))
     v = c.verdict
     assert v["effect"] in ("drag", "rolling_resistance")
     assert set(v["look_alikes"]) & {"drag", "rolling_resistance"}, v["text"]
@@ -112,7 +113,7 @@ def test_look_alikes_are_flagged_and_the_separating_manoeuvre_separates_them(tmp
     wide = _log_file(tmp_path, spec, "coastdown", hidden, 7, name="coastdown_low",
                      **{k: best["options"][k] for k in ("speed", "end_speed")})
     c2 = cor.correlate(spec, logs.read_log(short) + logs.read_log(wide),
-                       cor.Options(candidates=True))
+                       Options(candidates=True))
     assert c2.verdict["effect"] == "drag", c2.verdict["text"]
     assert not c2.verdict["look_alikes"], c2.verdict["text"]
     assert c2.verdict["text"].count("drag") >= 1
@@ -128,7 +129,7 @@ def test_short_logs_of_the_own_car_give_none_and_with_drag_hidden_name_the_pair(
     rule).  The same coast-down with drag hidden (cda 1.5 -> 1.8): drag is significant, fitted
     within 15 % of the truth, and rolling resistance is named as a look-alike on so narrow a
     speed range (the separating manoeuvre is the long test's subject: not simulated here)."""
-    opts = cor.Options(candidates=True, separate=False)
+    opts = Options(candidates=True, separate=False)
     own = _log_file(tmp_path, spec, "coastdown", {}, 8, name="own", speed=22.0,
                     end_speed=20.0)
     c0 = cor.correlate(spec, logs.read_log(own), opts)
@@ -179,12 +180,12 @@ def test_a_user_written_effect_is_ranked_and_found(tmp_path, spec, monkeypatch):
         user = vm.load(None)
         log = _log_file(tmp_path, user, "coastdown", {"hub_drag": 0.03}, 9, speed=22.0,
                         end_speed=18.0)
-        c = cor.correlate(user, logs.read_log(log), cor.Options(candidates=True,
-                                                                separate=False))
+        c = cor.correlate(user, logs.read_log(log), Options(candidates=True,
+                                                            separate=False))
     finally:
         vmodel.EFFECTS.remove(hub)
     row = next(r for r in c.candidates if r["name"] == "hub_drag")
-    assert row["rank"] <= cor.REFIT_TOP, [r["name"] for r in c.candidates]
+    assert row["rank"] <= REFIT_TOP, [r["name"] for r in c.candidates]
     assert row["refit"]["significant"]
     assert row["refit"]["magnitude"] == pytest.approx(0.03, rel=0.15)
     assert "hub_drag" in {c.verdict["effect"], *c.verdict["look_alikes"]}, c.verdict["text"]
@@ -225,7 +226,7 @@ def test_two_hidden_effects_are_found_in_two_rounds_of_add(tmp_path, spec):
     for k in range(2):
         car = vm.load(vehicle[0]) if vehicle else spec
         c = cor.correlate(car, [p for f in paths for p in logs.read_log(f)],
-                          cor.Options(candidates=True, separate=False))
+                          Options(candidates=True, separate=False))
         name = c.verdict["effect"]
         assert name in truth and name not in found, c.verdict["text"]
         out = tmp_path / f"round{k + 1}"
@@ -237,7 +238,7 @@ def test_two_hidden_effects_are_found_in_two_rounds_of_add(tmp_path, spec):
         vehicle[:] = [str(out / "vehicle_fitted.toml")]
     assert added["chi2_per_dof_after"] < 1.2
     final = cor.correlate(vm.load(vehicle[0]), [p for f in paths for p in logs.read_log(f)],
-                          cor.Options(candidates=True, separate=False))
+                          Options(candidates=True, separate=False))
     assert final.verdict["effect"] is None, final.verdict["text"]
 
 
@@ -253,7 +254,7 @@ def test_two_hidden_effects_in_one_log_are_found_in_two_rounds_of_add(tmp_path, 
                                             "motor_inertia": 0.0883},
                           (("acceleration", 31, {}),))[0])
     truth = {"power_limit": 70e3, "driveline_inertia": 0.0883}
-    opts = cor.Options(candidates=True, separate=False, refit=1)
+    opts = Options(candidates=True, separate=False, refit=1)
     vehicle, found = None, []
     for k in range(2):
         car = vm.load(vehicle) if vehicle else spec
@@ -283,7 +284,7 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_timestamp_jitter(tmp_path
                                 "steering_wheel_angle": np.radians(0.5)},
                        mass_error=1.5, jitter=0.001)
     c = cor.correlate(spec, [p for f in paths for p in logs.read_log(f)],
-                      cor.Options(candidates=True, separate=False))
+                      Options(candidates=True, separate=False))
     top = c.candidates[0]
     assert top["name"] == "drag", [r["name"] for r in c.candidates[:3]]
     assert top["refit"]["significant"]
@@ -306,7 +307,7 @@ def test_the_ranking_survives_offsets_a_wrong_mass_and_jitter_on_a_short_stop(tm
                        mass_error=1.5, jitter=0.001)
     with pytest.warns(LogWarning, match="sampling is uneven"):
         pieces = logs.read_log(paths[0])
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False, refit=1))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False, refit=1))
     top = c.candidates[0]
     assert top["name"] == "brake_balance", [r["name"] for r in c.candidates[:3]]
     assert top["refit"]["significant"]
@@ -318,8 +319,8 @@ def _downforce_on_a_richer_car(tmp_path, spec, run: tuple, extra: dict):
     extras ``extra``, correlated with the default file: downforce ranks first, is refitted
     within 15 % of the truth and the verdict names it; returns the correlation."""
     paths = _synthetic(tmp_path, spec, {"cla": 2.2}, (run,), model_extra=extra)
-    c = cor.correlate(spec, logs.read_log(paths[0]), cor.Options(candidates=True,
-                                                                 separate=False))
+    c = cor.correlate(spec, logs.read_log(paths[0]), Options(candidates=True,
+                                                             separate=False))
     top = c.candidates[0]
     assert top["name"] == "downforce", [r["name"] for r in c.candidates[:3]]
     assert top["refit"]["magnitude"] == pytest.approx(2.2, rel=0.15)

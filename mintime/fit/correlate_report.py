@@ -23,8 +23,10 @@ from matplotlib.figure import Figure
 
 from mintime import __version__
 from mintime.files import write_atomically
-from mintime.fit.correlate import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR, Correlation, operating
+from mintime.fit.analysis import operating
 from mintime.fit.fitted import fitted_text
+from mintime.fit.observations import BY_CHANNEL, OFFSET_BOUND, OFFSET_PRIOR
+from mintime.fit.result import Correlation
 from vehicle.context import G
 
 FITTED = "vehicle_fitted.toml"

@@ -1,7 +1,7 @@
 """Which manoeuvre would tell two look-alike candidate effects apart: computed, not looked up.
 
 Two candidates are look-alikes on a set of logs when both refits explain them equally well
-(:func:`mintime.fit.correlate.verdict`).  To tell them apart the user needs a log on which the two
+(:func:`mintime.fit.ranking.verdict`).  To tell them apart the user needs a log on which the two
 fitted cars -- the file's car with candidate A at its fitted magnitude, and with candidate B at
 its -- behave differently.  For each standard manoeuvre (:data:`MANOEUVRES`, driven by the
 closed-loop drivers of :mod:`mintime.events.manoeuvres`, no OCP) both cars are simulated without
