@@ -7,8 +7,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from ocp.estimation import (EstimationSolver, EstimationTranscription, FitProblem, Segment,
-                            end_derivative_weights, estimation_derivatives, fit)
+from ocp.estimation import EstimationSolver, fit
+from ocp.estimation_derivatives import estimation_derivatives
+from ocp.estimation_functions import end_derivative_weights
+from ocp.estimation_problem import FitProblem, Segment
+from ocp.estimation_transcription import EstimationTranscription
 from ocp.model import ModelBuilder
 
 K_TRUE, OMEGA = 2.0, 2.0
@@ -208,7 +211,7 @@ def test_independent_segments_solved_apart_equal_the_joint_fit():
     """With k held, two segments share nothing free: solving them one at a time
     (``solve_segments``) gives the joint fit's chi^2, offsets and standard errors (1e-6
     relative: the same optimum), and the merged score test equals the joint one."""
-    from ocp.estimation import merged_score_test, solve_segments
+    from ocp.estimation_parts import merged_score_test, solve_segments
     rng = np.random.default_rng(21)
     segs = [_segment("a", np.linspace(0, 3, 61), 0.2, rng),
             _segment("b", np.linspace(5, 8, 61), -0.1, rng, x0=-0.2)]
@@ -255,7 +258,7 @@ def test_merged_warm_start_is_the_joint_optimum():
     solver started there stays at it: chi^2 the sum of the parts to 1e-8 relative and the
     offsets unmoved to 1e-6 relative (the input rates, regularised by 1e-8 only, may drift along
     directions that change nothing), so a refit over all logs starts from the base fit."""
-    from ocp.estimation import merged_warm, solve_segments
+    from ocp.estimation_parts import merged_warm, solve_segments
     rng = np.random.default_rng(21)
     segs = [_segment("a", np.linspace(0, 3, 61), 0.2, rng),
             _segment("b", np.linspace(5, 8, 61), -0.1, rng, x0=-0.2)]
@@ -415,7 +418,7 @@ def test_a_profile_fit_over_segments_solved_apart_equals_the_joint_fit():
     chi^2 1e-6; the standard error, the inverse secant curvature against the Gauss-Newton
     covariance, within 5 %), and the slope of the optimal objective (``score``) equals the
     score test's."""
-    from ocp.estimation import merged_score_test, profile_fit, solve_segments
+    from ocp.estimation_parts import merged_score_test, profile_fit, solve_segments
     rng = np.random.default_rng(21)
     segs = [_segment("a", np.linspace(0, 3, 61), 0.2, rng),
             _segment("b", np.linspace(5, 8, 61), -0.1, rng, x0=-0.2)]

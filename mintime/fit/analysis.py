@@ -9,7 +9,7 @@ from mintime.fit.observations import BY_CHANNEL, OFFSET_BOUND, OFFSET_OF
 from mintime.fit.options import Options
 from mintime.fit.problem import _runs
 from mintime.fit.result import Correlation
-from ocp.estimation import FitResult
+from ocp.estimation_result import FitResult
 from vehicle.context import G
 
 

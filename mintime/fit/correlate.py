@@ -24,7 +24,7 @@ Settings that shape the answer, all recorded in ``correlate.json``:
   stretch bridged;
 * the operating envelope: residuals binned over speed, |a_y| and a_x;
 * gyros on roll and pitch: compared with the time derivative of the model's roll and pitch
-  angles (``rates`` of :class:`ocp.estimation.FitProblem`), which are quasi-static
+  angles (``rates`` of :class:`ocp.estimation_problem.FitProblem`), which are quasi-static
   (:mod:`vehicle.load_transfer`): a real body's lag through its roll and pitch modes after a
   fast input is a misfit the stretches show, not an error of the f"""
 
@@ -38,8 +38,10 @@ from mintime.fit.problem import INPUTS, _value, fit_problem, held
 from mintime.fit.ranking import (add_effect, rank_candidates, refit_candidates,
                                  separate_look_alikes, verdict)
 from mintime.fit.result import Correlation, FitNotConverged
-from ocp.estimation import (EstimationSolver, EstimationTranscription, FitResult, independent,
-                            solve_segments)
+from ocp.estimation import EstimationSolver
+from ocp.estimation_parts import independent, solve_segments
+from ocp.estimation_result import FitResult
+from ocp.estimation_transcription import EstimationTranscription
 from vehicle.candidates import find
 from vehicle.parameters import VehicleSpec
 

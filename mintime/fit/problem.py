@@ -11,7 +11,7 @@ from mintime.fit import fit_guess
 from mintime.fit.observations import (BY_CHANNEL, OBSERVATIONS, OFFSET_BOUND, WHEELS,
                                       measurement_model)
 from mintime.fit.options import Options
-from ocp.estimation import FitProblem, Segment
+from ocp.estimation_problem import FitProblem, Segment
 from ocp.model import Model
 from vehicle.candidates import build_candidate_model, in_model
 from vehicle.model import build_vehicle
@@ -304,7 +304,7 @@ def _value(problem: FitProblem, name: str) -> float:
 
 def held(problem: FitProblem) -> FitProblem:
     """``problem`` with every shared free parameter held at its model value (so that its
-    segments are :func:`ocp.estimation.independent`)."""
+    segments are :func:`ocp.estimation_parts.independent`)."""
     import dataclasses
     return dataclasses.replace(problem, free={p: (_value(problem, p),) * 2
                                               for p in problem.free})

@@ -11,8 +11,11 @@ from mintime.fit.analysis import channel_metrics
 from mintime.fit.fitted import added_before
 from mintime.fit.options import REFIT_TOP, VISIBLE, Options
 from mintime.fit.separate import separating_manoeuvres
-from ocp.estimation import (EstimationSolver, EstimationTranscription, FitProblem, FitResult,
-                            merged_score_test, merged_warm, profile_fit)
+from ocp.estimation import EstimationSolver
+from ocp.estimation_parts import merged_score_test, merged_warm, profile_fit
+from ocp.estimation_problem import FitProblem
+from ocp.estimation_result import FitResult
+from ocp.estimation_transcription import EstimationTranscription
 from vehicle.candidates import changes, in_model
 from vehicle.parameters import VehicleSpec
 
@@ -75,7 +78,7 @@ def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
                  progress=None) -> tuple[EstimationSolver, dict]:
     """A solver of all segments together (a freed vehicle value is shared by every log) and
     the base fit's primal-dual point as its warm start: the one solver of a joint fit, or a new
-    one over the independently solved segments (:func:`ocp.estimation.merged_warm`)."""
+    one over the independently solved segments (:func:`ocp.estimation_parts.merged_warm`)."""
     if len(parts) == 1:
         return parts[0][0], parts[0][1].warm
     solver = EstimationSolver(EstimationTranscription(problem), ipopt, progress)
@@ -84,7 +87,7 @@ def joint_solver(parts: list, problem: FitProblem, ipopt: dict | None = None,
 
 class Refitter:
     """Refits of a base fit with shared vehicle values freed.  Over logs solved apart, one
-    value is refitted by :func:`ocp.estimation.profile_fit` (each log in its own solver: the
+    value is refitted by :func:`ocp.estimation_parts.profile_fit` (each log in its own solver: the
     memory of the largest log, not of all together); several values, or a joint base fit, use
     the solver of all logs together (:func:`joint_solver`, built when first needed)."""
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from mintime.errors import SolveError
 from mintime.fit.options import Options
-from ocp.estimation import FitResult
+from ocp.estimation_result import FitResult
 
 
 @dataclass
