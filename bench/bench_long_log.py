@@ -1,6 +1,6 @@
 """A log longer than a lap fitted in one problem (issue 7): a SYNTHETIC steady-circle log of the
-default car (``mintime.synth``, speed ramped until the car can no longer hold 15 m; ~75 s at
-100 Hz, noise of ``mintime.synth.NOISE``), correlated at the default mesh (25 Hz nodes,
+default car (``mintime.fit.synth``, speed ramped until the car can no longer hold 15 m; ~75 s at
+100 Hz, noise of ``mintime.fit.synth.NOISE``), correlated at the default mesh (25 Hz nodes,
 Radau degree 3) and again with degree 4, which shows the fit is mesh-converged: chi^2 per
 degree of freedom and the sensor offsets change by less than a tenth of their standard errors.
 
@@ -19,8 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from mintime import correlate as cor
-from mintime import logs, synth
+from mintime.fit import synth
+from mintime.fit import correlate as cor
+from mintime.fit.options import Options
+from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 
@@ -33,8 +36,8 @@ def main(argv=None) -> int:
                              duration=a.duration)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "steady_circle.csv"
-        logs.write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
-                       [synth.NOTE])
+        write_log(path, log["time"], {k: v for k, v in log.items() if k != "time"},
+                  [synth.NOTE])
         pieces = logs.read_log(path)
     dur = sum(p.t[-1] - p.t[0] for p in pieces)
     print(f"{synth.NOTE}\nsteady circle: {truth['duration_s']:.1f} s logged, {dur:.1f} s above "
@@ -42,7 +45,7 @@ def main(argv=None) -> int:
     fits = {}
     for degree in (3, 4):
         t0 = time.perf_counter()
-        c = cor.correlate(spec, pieces, cor.Options(degree=degree))
+        c = cor.correlate(spec, pieces, Options(degree=degree))
         wall = time.perf_counter() - t0
         st = c.fit.stats
         offs = {k.split(":")[1]: (v, c.fit.stderr(k)) for k, v in c.fit.estimates.items()}

@@ -4,9 +4,9 @@ Every candidate of the catalogue is ranked whatever the file switches on: a cand
 structure the file has off is ranked in a build with that structure on at its null (the power
 limit at 1 MW, the camber scale at 0, the aero coefficients at 0), a load sensitivity is found
 on a tyre file that holds PDX2 = PDY2 = 0, and a limit the score test is blind to gets a profile
-test over the logged operating range (:mod:`mintime.thresholds`).
+test over the logged operating range (:mod:`mintime.fit.thresholds`).
 
-Every log here is SYNTHETIC: the project's own model (``mintime.synth``) driving the car with
+Every log here is SYNTHETIC: the project's own model (``mintime.fit.synth``) driving the car with
 the effect hidden, white sensor noise of known sigma, correlated with the file that lacks it.
 The criteria are the hidden-effect proofs' (``tests/test_hidden_effects.py``): ranked first,
 refitted within 15 % (the power limit, a threshold, within 5 %), after adding it chi^2/dof
@@ -17,10 +17,14 @@ from __future__ import annotations
 
 import pytest
 
-from mintime import correlate as cor
-from mintime import logs, synth
+from mintime.fit import correlate as cor
+from mintime.fit import synth
+from mintime.fit.options import Options
+from mintime.logs import read as logs
+from mintime.logs.write import write_log
 from vehicle import model as vm
-from vehicle.candidates import ACCELERATION, BIG_STEP_STEER, STEADY_CIRCLE, changes, find
+from vehicle.candidates import changes, find
+from vehicle.declarations import ACCELERATION, BIG_STEP_STEER, STEADY_CIRCLE
 from vehicle.tyre import LOAD_FALL_REFERENCE
 
 XDIST_SPLIT = True
@@ -36,7 +40,7 @@ def _logs(tmp_path, spec, hidden: dict, manoeuvres, seed: int, tyre: dict | None
     for k, (man, opts) in enumerate(manoeuvres):
         log, _ = synth.synth(car, man, hidden, True, seed + k, {}, **opts)
         path = tmp_path / f"{man}_{k}.csv"
-        logs.write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
+        write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
                        [synth.NOTE])
         pieces += logs.read_log(path)
     return pieces
@@ -63,7 +67,7 @@ def test_a_power_limit_the_file_has_switched_off_is_found(tmp_path):
     spec = vm.load(None).with_values(power_limit=False)
     pieces = _logs(tmp_path, spec, {"power_limit": True, "electric_power_limit": 60e3},
                    [ACCELERATION], 5)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False,
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False,
                                                 add="power_limit"))
     _ranked_first_and_refitted(c, "power_limit", 60e3, 0.05)
     assert c.candidates[0]["test"] == "profile"
@@ -84,7 +88,7 @@ def test_a_limit_the_logs_never_reach_is_not_significant(tmp_path):
     spec = vm.load(None).with_values(power_limit=False)
     pieces = _logs(tmp_path, spec, {"power_limit": True, "electric_power_limit": 200e3},
                    [ACCELERATION], 7)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
     row = next(r for r in c.candidates if r["name"] == "power_limit")
     assert row["test"] == "profile" and not row["significant"]
     assert c.verdict["effect"] is None, c.verdict["text"]
@@ -103,7 +107,7 @@ def test_camber_the_file_has_switched_off_is_found(tmp_path):
     spec = vm.load(None).with_values(camber=False)
     cand = find("camber")
     pieces = _logs(tmp_path, spec, changes(spec, cand, 1.0), cand.shown_by, 11)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False, refit=1))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False, refit=1))
     assert c.candidates[0]["name"] == "camber"
     f = c.candidates[0]["refit"]
     assert f["significant"] and f["ci95"][0] <= 1.0 <= f["ci95"][1], f["ci95"]
@@ -120,7 +124,7 @@ def test_downforce_the_file_has_switched_off_is_found(tmp_path):
     spec = vm.load(None).with_values(aero=False)
     cand = find("downforce")
     pieces = _logs(tmp_path, spec, changes(spec, cand, 3.0), cand.shown_by, 13)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False, refit=1))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False, refit=1))
     _ranked_first_and_refitted(c, "downforce", 3.0, 0.15)
 
 
@@ -136,7 +140,7 @@ def test_load_sensitivity_on_a_tyre_file_without_it_is_found_or_named_with_frict
     spec = dataclasses.replace(base, tyre_overrides={"PDX2": 0.0, "PDY2": 0.0})
     logs_ = _logs(tmp_path, spec, {}, [STEADY_CIRCLE, BIG_STEP_STEER], 17,
                   tyre={"PDX2": -0.16, "PDY2": -0.16})
-    c = cor.correlate(spec, logs_, cor.Options(candidates=True, separate=True))
+    c = cor.correlate(spec, logs_, Options(candidates=True, separate=True))
     truth = 1.0 + -0.16 / LOAD_FALL_REFERENCE
     v = c.verdict
     if c.candidates[0]["name"] == "load_sensitivity" and v["effect"] == "load_sensitivity":
@@ -154,7 +158,7 @@ def test_a_null_car_with_every_switch_off_finds_nothing(tmp_path):
     nulls, the profile test included, and none is significant."""
     spec = vm.load(None).with_values(aero=False, camber=False, power_limit=False)
     pieces = _logs(tmp_path, spec, {}, [ACCELERATION, STEADY_CIRCLE], 19)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
     assert c.fit.stats["success"]
     assert c.verdict["effect"] is None, c.verdict["text"]
     assert all(e["ranked"] for e in c.catalogue if not e["name"].startswith("relaxation"))
@@ -169,7 +173,7 @@ def test_an_effect_beyond_its_realistic_range_is_refitted_wider_and_both_given(t
     spec = vm.load(None)
     cand = find("steering_compliance")
     pieces = _logs(tmp_path, spec, changes(spec, cand, 5.0), cand.shown_by, 23)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
     top = c.candidates[0]
     assert top["name"] == "steering_compliance" and top["refit"]["on_limit"]
     assert top["refit_widened"]["magnitude"] == pytest.approx(5.0, rel=0.15)

@@ -3,7 +3,7 @@ both directions, noise-free and quantised driver inputs, input steps faster than
 channel present in one log only, sensor offsets past any realistic size, a fit that cannot
 converge, and a null car whose logs misfit one channel.
 
-Every log here is SYNTHETIC (mintime's own model, ``mintime.synth``, with white noise of known
+Every log here is SYNTHETIC (mintime's own model, ``mintime.fit.synth``, with white noise of known
 sigma and nothing hidden unless a test says so), so the right answer is known: the fit reaches
 the noise (chi^2 per degree of freedom about 1), no offset sits on its bound, and no candidate
 effect is called significant.  The whole matrix of radii and speeds and the test day of eight
@@ -13,9 +13,15 @@ logs are ``long`` tests; CI runs a sample of each kind.
 import numpy as np
 import pytest
 
-from mintime import correlate as cor
-from mintime import logs, significance, synth
 from mintime.cli import main
+from mintime.fit import significance, synth
+from mintime.fit import correlate as cor
+from mintime.fit.options import Options
+from mintime.fit.problem import input_sigma, mesh_samples, quantum
+from mintime.fit.result import FitNotConverged
+from mintime.logs import read as logs
+from mintime.logs.channels import Log
+from mintime.logs.write import write_log
 from vehicle import model as vm
 
 XDIST_SPLIT = True
@@ -30,7 +36,7 @@ def spec():
 
 def _write(tmp_path, ch, name):
     path = tmp_path / f"{name}.csv"
-    logs.write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
+    write_log(path, ch["time"], {k: v for k, v in ch.items() if k != "time"}, [synth.NOTE])
     return path
 
 
@@ -117,20 +123,20 @@ def test_input_steps_get_mesh_nodes_and_their_sigma_its_resolution():
     the spread of a variance estimate from 500 samples is ~6 %)."""
     t = np.arange(0.0, 5.0, 0.01)
     thr = np.where(t < 2.503, 1.0, 0.0)
-    log = logs.Log(name="x", path=None, t=t, units={}, source_format="mintime",
+    log = Log(name="x", path=None, t=t, units={}, source_format="mintime",
                    channels={"speed": 10 + t, "throttle": thr,
                              "steering_wheel_angle": np.zeros_like(t)}, sample_rate=100.0)
-    nodes = cor.mesh_samples(log, 4, {"throttle": 1e-3})
+    nodes = mesh_samples(log, 4, {"throttle": 1e-3})
     i = int(np.flatnonzero(np.diff(thr))[0])
     assert {i, i + 1} <= set(nodes.tolist())
-    assert cor.input_sigma(thr, nodes, 0.0, 1e-3) == pytest.approx(1e-3)   # followed exactly
+    assert input_sigma(thr, nodes, 0.0, 1e-3) == pytest.approx(1e-3)   # followed exactly
     q = 1.0 / 255.0
     ramp = np.round(np.clip(0.3 * t, 0, 1) / q) * q
-    assert cor.quantum(ramp) == pytest.approx(q, rel=1e-9)
-    assert cor.input_sigma(ramp, np.arange(0, len(t), 4), 0.0, 1e-3) >= q / np.sqrt(12)
+    assert quantum(ramp) == pytest.approx(q, rel=1e-9)
+    assert input_sigma(ramp, np.arange(0, len(t), 4), 0.0, 1e-3) >= q / np.sqrt(12)
     rng = np.random.default_rng(0)
     smooth = 0.5 + 0.3 * np.sin(t) + rng.normal(0.0, 0.01, t.shape)
-    assert cor.input_sigma(smooth, np.arange(0, len(t), 4), 0.01, 1e-3) == \
+    assert input_sigma(smooth, np.arange(0, len(t), 4), 0.01, 1e-3) == \
         pytest.approx(0.01, rel=0.1)
 
 
@@ -206,7 +212,7 @@ def test_a_fit_that_does_not_converge_names_the_log_and_exits_3(tmp_path, spec, 
     and the stretches, the printed table is flagged NOT CONVERGED, the exit code is 3 and no
     result directory is written."""
     acc = _log(tmp_path, spec, "acceleration", seed=1, name="the_acceleration")
-    with pytest.raises(cor.FitNotConverged, match="the_acceleration.*Maximum_Iterations"):
+    with pytest.raises(FitNotConverged, match="the_acceleration.*Maximum_Iterations"):
         cor.correlate(spec, logs.read_log(acc), ipopt={"max_iter": 3})
     from ocp import solve
     monkeypatch.setitem(solve.DEFAULT_IPOPT, "max_iter", 3)
@@ -226,13 +232,13 @@ def test_a_null_car_whose_logs_misfit_one_channel_gives_no_finding(tmp_path, spe
     paths = [_log(tmp_path, spec, "acceleration", seed=11, scale={"motor_torque": 1.02}),
              _log(tmp_path, spec, "braking", seed=12, speed=20.0, scale={"motor_torque": 1.02})]
     c = cor.correlate(spec, [lg for p in paths for lg in logs.read_log(p)],
-                      cor.Options(candidates=True, separate=False))
+                      Options(candidates=True, separate=False))
     assert c.fit.chi2_per_dof > 1.3
     assert c.verdict["effect"] is None, c.verdict["text"]
 
 
 def _synth_log(tmp_path, spec, manoeuvre, seed, name=None, **kw):
-    """A SYNTHETIC log file through ``mintime.synth.synth`` (its pedal and past-the-limit
+    """A SYNTHETIC log file through ``mintime.fit.synth.synth`` (its pedal and past-the-limit
     options), written and read back, and its truth."""
     log, truth = synth.synth(spec, manoeuvre, {}, True, seed, {}, **kw)
     path = _write(tmp_path, log, name or manoeuvre)
@@ -288,6 +294,59 @@ def test_the_whole_test_day_fits_and_ranks_nothing_on_a_null_car(tmp_path, spec)
     for k, (man, opts) in enumerate(DAY):
         path, _ = _synth_log(tmp_path, spec, man, 40 + k, name=f"day_{k}_{man}", **opts)
         pieces += logs.read_log(path)
-    c = cor.correlate(spec, pieces, cor.Options(candidates=True, separate=False))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
     _check_at_the_noise(c)
     assert c.verdict["effect"] is None, c.verdict["text"]
+
+
+@pytest.mark.long
+@pytest.mark.parametrize("manoeuvre, opts", [
+    ("acceleration", {"pedals": "clean"}),
+    ("step_steer", {}),
+    ("coastdown", {"lift": 0.5}),
+    ("steady_circle", {"radius": 30.0, "speed": 10.0, "ramp": 0.5, "past": 2.0})])
+def test_the_rest_of_the_matrix_fits_to_the_noise(tmp_path, spec, manoeuvre, opts):
+    """The rest of the matrix's manoeuvres: the minimum-time acceleration with its pedals clean
+    (throttle exactly 1.0, then a step at the braking point), a step steer, a coast-down whose
+    throttle is constant after a lift-off, and a wide circle ramped past the limit: the same
+    criteria as the circles."""
+    path, _ = _synth_log(tmp_path, spec, manoeuvre, 50, **opts)
+    _check_at_the_noise(cor.correlate(spec, logs.read_log(path)))
+
+
+@pytest.mark.long
+def test_a_null_car_with_noise_free_pedals_ranks_nothing(tmp_path, spec):
+    """The null matrix's other misfit: acceleration and skid-pad logs with the pedals logged
+    noise-free (a digital pedal); ranked, nothing is significant."""
+    pieces = []
+    for k, man in enumerate(("acceleration", "skidpad")):
+        path, _ = _synth_log(tmp_path, spec, man, 70 + k, pedals="clean")
+        pieces += logs.read_log(path)
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
+    assert c.fit.stats["success"]
+    assert c.verdict["effect"] is None, c.verdict["text"]
+
+
+RICHER = {"tyre_relaxation": None, "cornering_stiffness": 0.9}
+
+
+@pytest.mark.long
+def test_a_richer_car_converges_and_its_remainder_is_left_unexplained(tmp_path, spec):
+    """Logs of a car richer than any file the fit holds (tyre relaxation on, cornering
+    stiffness 10 % below the file's: the .tir's LKY, which no candidate moves) driving a
+    traction-limited launch (the ECU's chatter), a step steer and a circle ramped to the
+    limit, correlated with the default file and ranked: the fit converges (within the
+    iteration budget of the matrix), the misfit shows (chi^2/dof above the 1.2 of a right
+    model), and the verdict names no effect but reports the remainder as unexplained."""
+    pieces = []
+    for k, (man, opts) in enumerate([("launch", {}), ("step_steer", {}),
+                                     ("steady_circle", {"radius": 15.0, "speed": 8.0,
+                                                        "ramp": 0.5})]):
+        path, _ = _synth_log(tmp_path, spec, man, 60 + k, name=f"richer_{man}",
+                             model_extra=RICHER, **opts)
+        pieces += logs.read_log(path)
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False))
+    assert c.fit.stats["success"], c.fit.stats["status"]
+    assert c.fit.chi2_per_dof > MAX_CHI2_PER_DOF
+    assert c.verdict["effect"] is None, c.verdict["text"]
+    assert c.verdict["unexplained"], c.verdict["text"]

@@ -2,7 +2,7 @@
 fallback strategy, the wall-clock guard and the reported build time.
 
 A handful of meshes only (the CI budget); the full sweeps from 80 to 260 intervals are
-``bench/bench_mesh.py FSG.yaml`` and ``bench/bench_mesh.py hairpin`` (figures in the README).
+``bench/bench_mesh.py FSG.yaml`` and ``bench/bench_mesh.py hairpin`` (figures in bench/README.md).
 """
 
 import io
@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mintime.run as runner
+import mintime.events.run as runner
 import ocp.solve
-from mintime import report
 from mintime.cli import format_table, main
 from mintime.errors import InputError, SolveError
-from mintime.run import run
+from mintime.events import report
+from mintime.events.run import run
 from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment, acceleration, get_event
 from vehicle.model import load
 
@@ -64,7 +64,7 @@ def test_closed_guess_is_periodic(spec):
     0.55 m in n on FSG, violating the periodicity constraint), and its slope changed by no more
     than the drift over the lap (the kinematics the guess follows are kept)."""
     ev = get_event(str(FSG))
-    guess = runner._guess(ev, spec, runner.GUESS_MU)
+    guess = runner.initial_guess(ev, spec, runner.GUESS_MU)
     ends = guess(np.array([0.0, ev.line.length]))
     for name in ("n", "xi"):
         assert ends[name][0] == pytest.approx(ends[name][1], abs=1e-9), name   # round-off

@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vehicle.candidates import ACCELERATION, Candidate
 from vehicle.context import Context, smooth_min
-from vehicle.parameters import Param
+from vehicle.declarations import ACCELERATION, Candidate, Param
 
 NAME = "powertrain"
 _POS = dict(lo=0.0, lo_open=True)
@@ -65,7 +64,7 @@ CANDIDATES = [
                   "a build with the limit at 1 MW (NO_LIMIT, 12 x an FS car's power: the "
                   "smooth minimum's torque there differs from the unlimited one by under "
                   "0.001 N m, 1/1000 of a torque sensor's noise); a threshold effect, tested "
-                  "by a profile over the logged electrical power (mintime.thresholds)",
+                  "by a profile over the logged electrical power (mintime.fit.thresholds)",
               shown_by=(ACCELERATION,)),
 ]
 READS = ("omega_rl", "omega_rr", "throttle")

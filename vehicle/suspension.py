@@ -17,9 +17,8 @@ camber off is ranked in a build with camber on at scale 0 and the missing camber
 from __future__ import annotations
 
 from vehicle import geometry
-from vehicle.candidates import BIG_STEP_STEER, STEADY_CIRCLE, Candidate
 from vehicle.context import LEFT, WHEELS, Context
-from vehicle.parameters import Param
+from vehicle.declarations import BIG_STEP_STEER, STEADY_CIRCLE, Candidate, Param
 
 NAME = "camber"
 OPTIONAL = True
