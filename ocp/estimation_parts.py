@@ -72,15 +72,29 @@ def merge_results(free: list[str], results: list[FitResult]) -> FitResult:
                      sum(r.n_free for r in results), stats)
 
 
+def _held_at(solver: EstimationSolver, result: FitResult, name: str, value: float) -> bool:
+    """Whether ``result`` of ``solver`` is an optimum with the shared ``name`` held at
+    ``value`` (its decision bounds equal there, 1e-12 relative)."""
+    tr, w = solver.tr, result.warm
+    if not w or "lbx" not in w or not result.stats.get("success"):
+        return False
+    j = tr.free_names.index(name)
+    lo, hi = w["lbx"][j] * tr.theta_scale[j], w["ubx"][j] * tr.theta_scale[j]
+    return bool(lo == hi and abs(lo - value) <= 1e-12 * max(abs(value), 1.0))
+
+
 def profile_fit(parts: list[tuple[EstimationSolver, FitResult]], name: str,
                 bounds: tuple[float, float], start: float, information: float,
-                tol: float = 1e-3, max_iter: int = 15) -> FitResult:
+                tol: float = 0.05, max_iter: int = 15) -> FitResult:
     """Fit one shared parameter ``name`` over independent segments, each kept in its own
     solver: Newton's method on the profile objective ``F(theta) = sum_s F_s(theta)``, each
     ``F_s`` a segment's optimum with ``theta`` held (a warm re-solve), whose slope is the
     segment's score (the envelope theorem: :meth:`EstimationSolver.score`).  The curvature
     starts at ``information`` (the sum of the segments' score-test information at ``start``)
-    and is updated by secants; a step that raises ``F`` is halved.  The same optimum as the
+    and is updated by secants; a step that raises ``F`` is halved; it stops when the step is
+    below ``tol`` standard errors (0.05: a twentieth of the estimate's own uncertainty).  Where
+    the parts' results already hold ``name`` at ``start`` (the base fit a refit starts from),
+    they are the profile's first point, not solved again.  The same optimum as the
     joint fit of all segments with ``name`` free (the joint problem's KKT conditions are the
     segments' plus ``sum_s score_s = 0``), at the memory of the largest segment instead of all.
 
@@ -98,8 +112,14 @@ def profile_fit(parts: list[tuple[EstimationSolver, FitResult]], name: str,
         score = sum(s.score(r, [name])[name] for (s, _), r in zip(parts, res)) if ok else np.nan
         return res, ok, score, sum(r.stats["objective"] for r in res)
 
-    res, ok, g, F = at(theta)
-    trace, iterations = [(theta, g, F)], sum(r.stats["iterations"] for r in res)
+    if all(_held_at(s, r, name, theta) for s, r in parts):
+        res = [r for _, r in parts]
+        g = sum(s.score(r, [name])[name] for s, r in parts)
+        ok, F, iterations = True, sum(r.stats["objective"] for r in res), 0
+    else:
+        res, ok, g, F = at(theta)
+        iterations = sum(r.stats["iterations"] for r in res)
+    trace = [(theta, g, F)]
     converged = False
     for _ in range(max_iter):
         if not ok:

@@ -179,15 +179,20 @@ def refit(refitter: Refitter, base: FitResult, candidate, critical: float, also:
 def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: list[dict],
                      top: int = REFIT_TOP, ipopt: dict | None = None) -> tuple | None:
     """Refit the ``top`` candidates of the ranking ``rows`` one at a time and add the results
-    to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others.  Returns the
-    joint solver and its warm start (:func:`joint_solver`) for further refits, or None."""
+    to their rows (``refit``); ``rows[i]['refit']`` stays absent for the others.  Below the
+    first, a candidate whose score statistic (dispersion-weighted) is under a quarter of the
+    critical value is not refitted: to first order its refit's chi^2 drop is that statistic,
+    so it cannot be significant, and on logs with nothing missing the refits were most of the
+    ranking's time.  Returns the joint solver and its warm start (:func:`joint_solver`) for
+    further refits, or None."""
 
     if not rows:
         return None
     cands = {c.parameter: c for c in in_model(problem.model)}
     refitter = Refitter(parts, problem, ipopt)
-    for r in rows[:top]:
-        if "refit" not in r and r.get("test") != "profile":     # a profile row has its own
+    for i, r in enumerate(rows[:top]):
+        hopeless = i > 0 and r["statistic_robust"] < 0.25 * r["critical"]
+        if "refit" not in r and r.get("test") != "profile" and not hopeless:
             r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
     # The best refit's look-alikes by signature are refitted too, wherever they rank: the
     # verdict judges look-alikes from refits (two effects that explain the logs alike).
@@ -195,7 +200,7 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     best = max(done, key=lambda r: r["refit"]["chi2_drop"], default=None)
     for r in rows[top:]:
         if best is not None and r["name"] in best["look_alikes"] and "refit" not in r \
-                and r.get("test") != "profile":
+                and r.get("test") != "profile" and r["statistic_robust"] >= 0.25 * r["critical"]:
             r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
     return refitter
 
@@ -244,7 +249,8 @@ def widen_first(rows: list[dict], base: FitResult, refitter) -> None:
         return
     top = rows[0]
     f = top.get("refit") or {}
-    if not (f.get("converged") and f.get("on_limit")) or top.get("test") == "profile":
+    if not (f.get("converged") and f.get("on_limit") and top.get("significant")
+            and f["chi2_drop"] > 0) or top.get("test") == "profile":
         return
     r = range_of(top["parameter"])
     hard = r.hard if r is not None else (-np.inf, np.inf)
@@ -329,6 +335,8 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
                            f"channels away from the data where it acts: "
                            f"{verdict_rules.where_text(top['refit']['acting'])}")
         remainder = base.chi2_per_dof
+    elif _small_share(max(sig, key=lambda r: r["refit"]["chi2_drop"]), base, out):
+        remainder = base.chi2_per_dof
     else:
         top = max(sig, key=lambda r: r["refit"]["chi2_drop"])
         f = top["refit"]
@@ -374,3 +382,32 @@ def _widened_text(rows: list[dict], out: dict) -> None:
                    f"{wide['range'][0]:.4g} .. {wide['range'][1]:.4g} it fits "
                    f"{wide['magnitude']:.4g} (chi^2 drop {wide['chi2_drop']:.1f}): the effect is "
                    "larger than a real car's range allows; " + out["text"])
+
+
+SHARE_MIN = 0.1   # an effect named while a remainder is left takes at least this of the excess
+
+
+def _small_share(top: dict, base: FitResult, out: dict) -> bool:
+    """Whether the best significant candidate ``top`` takes too little of the misfit to be
+    named: its refit leaves chi^2 per degree of freedom above the noise (by three standard
+    errors) and removes less than :data:`SHARE_MIN` of the chi^2 above the degrees of freedom.
+    A car richer than the file (tyre relaxation, a cornering stiffness the catalogue does not
+    move) then gets its remainder reported as unexplained, not a wrong effect that soaks up a
+    sliver of it; an effect that is really missing takes most of the excess.  Writes the text
+    into ``out`` when it is."""
+    f = top["refit"]
+    dof = max(base.dof, 1.0)
+    excess = base.chi2 - dof
+    share = f["chi2_drop_white"] / excess if excess > 0 else 1.0
+    out["best_share"] = share
+    left = f["chi2_per_dof_after"] > 1.0 + 3.0 * np.sqrt(2.0 / dof)
+    if not (left and share < SHARE_MIN):
+        return False
+    out["text"] = (f"no effect explains the residual: the best candidate, {top['name']} "
+                   f"({top['parameter']} = {f['magnitude']:.4g}, chi^2 drop "
+                   f"{f['chi2_drop']:.1f}), takes only {100 * share:.1f} % of the chi^2 above "
+                   f"the noise ({f['chi2_drop_white']:.0f} of {excess:.0f}) and leaves chi^2 "
+                   f"per degree of freedom {f['chi2_per_dof_after']:.2f}: the misfit is "
+                   "something no candidate covers (an effect outside the catalogue, or a model "
+                   "or sensor error)")
+    return True
