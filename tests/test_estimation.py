@@ -414,7 +414,8 @@ def test_priors_must_be_on_free_parameters_with_a_positive_sigma():
 def test_a_profile_fit_over_segments_solved_apart_equals_the_joint_fit():
     """k freed over two segments that are kept in their own solvers (Newton on the profile
     objective, each segment re-solved warm at every k): the joint fit's k, chi^2 and standard
-    error (k within 1e-5 of its value: the profile's stopping rule 1e-3 standard errors;
+    error (k within 1e-5 of its value: the profile's stopping rule at 1e-3 standard errors;
+    within 0.05 standard errors at the default rule;
     chi^2 1e-6; the standard error, the inverse secant curvature against the Gauss-Newton
     covariance, within 5 %), and the slope of the optimal objective (``score``) equals the
     score test's."""
@@ -429,7 +430,10 @@ def test_a_profile_fit_over_segments_solved_apart_equals_the_joint_fit():
     st = merged_score_test(parts, ["k"])["k"]
     assert sum(s.score(r, ["k"])["k"] for s, r in parts) == pytest.approx(st["score"],
                                                                          rel=1e-6)
-    prof = profile_fit(parts, "k", (0.1, 10.0), 1.8, st["information"])
+    quick = profile_fit(parts, "k", (0.1, 10.0), 1.8, st["information"])   # default 0.05
+    assert quick.stats["success"], quick.stats
+    assert abs(quick.estimates["k"] - joint.estimates["k"]) <= 0.05 * joint.stderr("k")
+    prof = profile_fit(parts, "k", (0.1, 10.0), 1.8, st["information"], tol=1e-3)
     assert prof.stats["success"], prof.stats
     assert prof.estimates["k"] == pytest.approx(joint.estimates["k"], abs=1e-5)
     assert prof.chi2 == pytest.approx(joint.chi2, rel=1e-6)
