@@ -38,7 +38,7 @@ def get(event_name: str):
 
 def one(event_name: str, n: int, ipopt: dict, fallback: bool) -> dict:
     """Solve once at ``n`` intervals; the row of the table."""
-    from mintime.errors import SolveError
+    from ocp.errors import SolveError
     from mintime.events.run import run
     from vehicle.model import load
     ev = get(event_name)

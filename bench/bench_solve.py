@@ -62,7 +62,7 @@ def child(case: str) -> None:
     log = os.environ.get("BENCH_IPOPT_LOG")
     options = {"ipopt": {"output_file": log, "file_print_level": 5}} if log else {}
     options["solver"] = os.environ.get("BENCH_SOLVER", "ipopt")
-    from mintime.errors import SolveError
+    from ocp.errors import SolveError
     try:
         if compliant:
             from mintime.events.compare import solve_both

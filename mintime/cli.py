@@ -20,7 +20,7 @@ from typing import Sequence, TextIO
 
 from mintime import __version__, files
 from mintime.arguments import MAX_TIME_HELP, add_car_options, max_time_arg, positive_arg
-from mintime.errors import InputError, MintimeError, SolveError
+from ocp.errors import InputError, MintimeError, SolveError
 from mintime.events import compare, report
 from mintime.events import run as runner
 from mintime.events import simulate as sim

@@ -29,7 +29,7 @@ import uuid
 from pathlib import Path
 from typing import Callable
 
-from mintime.errors import InputError, MintimeError
+from ocp.errors import InputError, MintimeError
 
 
 def check_out_dir(out_dir: Path, files=(), dirs=()) -> None:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from ocp.derivatives import local_layout
 
 # IPOPT options with the same meaning in fatrop; the others (MUMPS, wall time, ...) do not apply.

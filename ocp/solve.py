@@ -10,7 +10,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from ocp.derivatives import NLPSOL_OPTIONS, structured_derivatives
 from ocp.solution import Solution
 from ocp.transcription import Transcription

@@ -5,8 +5,8 @@ read with :mod:`ast`, at module level and inside functions alike (an import in a
 dodges a circle is still a circle).  The rules: no import circle between modules; a module of one
 job of ``mintime/`` (``events``, ``logs``, ``fit``, ``studies``) takes only public names from
 another job; nothing imports the command line; ``ocp`` never imports ``vehicle``, ``tracks`` or
-``mintime``, and ``vehicle``, ``tracks`` never import ``mintime`` -- except the leaf
-``mintime.errors``, the one exception every layer raises, which imports nothing of the project.
+``mintime``, and ``vehicle``, ``tracks`` never import ``mintime``; the leaf ``ocp.errors``, the
+exceptions every layer raises, imports nothing of the project.
 Each checking function is also run on a small graph that breaks its rule.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mintime", "vehicle", "ocp", "tracks")
 JOBS = ("events", "logs", "fit", "studies")
-LEAF = "mintime.errors"    # the shared exceptions: importable from every layer
+LEAF = "ocp.errors"    # the shared exceptions: importable from every layer
 
 
 def module_name(path: Path) -> str:
@@ -161,10 +161,10 @@ def test_a_private_name_of_another_job_is_found():
 
 
 def test_an_upward_import_is_found():
-    graph = {"ocp.model": {"vehicle.context": set(), "mintime.errors": set()},
+    graph = {"ocp.model": {"vehicle.context": set(), "ocp.errors": set()},
              "vehicle.model": {"mintime.fit.correlate": set()},
              "mintime.studies.sweep": {"mintime.cli": set()},
-             "mintime.errors": {}}
+             "ocp.errors": {}}
     assert upward(graph) == ["ocp.model -> vehicle.context",
                              "vehicle.model -> mintime.fit.correlate",
                              "mintime.studies.sweep -> mintime.cli"]

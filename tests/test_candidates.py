@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime.errors import InputError, ModelError
+from ocp.errors import InputError, ModelError
 from ocp.model import Model
 from vehicle import candidates as cd
 from vehicle.candidates import build_candidate_model, catalogue

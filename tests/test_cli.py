@@ -26,7 +26,7 @@ import mintime.events.run
 import ocp.solve
 from mintime import __version__
 from mintime.cli import main
-from mintime.errors import MintimeError, SolveError
+from ocp.errors import MintimeError, SolveError
 from mintime.events import report
 from vehicle.parameters import DEFAULT_VEHICLE
 

@@ -37,7 +37,7 @@ import mintime.events.compare
 import mintime.events.run
 import mintime.events.simulate
 from mintime.cli import main
-from mintime.errors import SolveError
+from ocp.errors import SolveError
 
 import test_tracks_properties as tp
 from _properties import TIME_LIMIT, profile_settings, time_limit

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events.compare import comparison, solve_both
 from mintime.events.run import run
 from tracks.events import skidpad

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mintime.cli import main
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.fit import synth
 from mintime.fit import correlate as cor
 from mintime.fit.options import Options

@@ -3,7 +3,7 @@
 A user writes an effect module and inserts it in a copy of the registry; here such modules are
 made inside the tests (``types.ModuleType``).  A misspelt or undeclared read, a declared quantity
 not provided and an undeclared one provided stop :func:`vehicle.model.build_vehicle` with a
-:class:`mintime.errors.ModelError` naming the effect and the quantity.  A correct effect (rolling
+:class:`ocp.errors.ModelError` naming the effect and the quantity.  A correct effect (rolling
 resistance) changes the model by exactly its force, and every shipped effect's declarations
 agree with what it does in every switch configuration.
 """
@@ -16,7 +16,7 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from mintime.errors import ModelError
+from ocp.errors import ModelError
 from vehicle import compliance, load_transfer, steering, tyres
 from vehicle.context import WHEELS, Context, declaration, declarations, expand
 from vehicle.declarations import Param

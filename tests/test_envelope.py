@@ -20,7 +20,7 @@ import pytest
 
 import mintime.studies.envelope as envmod
 from mintime.cli import main
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.studies.envelope import (EnvelopeSolver, check_directions, directions_arg, envelope,
                                       speeds_arg)
 from vehicle.model import build_vehicle, load

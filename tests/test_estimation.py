@@ -364,7 +364,7 @@ def test_a_rate_must_be_measured():
 def test_refused_ipopt_option_of_a_fit_is_named(option, detail):
     """A fit refuses an IPOPT option it cannot use with the option named, as a solve does
     (ocp.solve.ipopt_solver, run_ipopt), not a traceback or a count of no iterations."""
-    from mintime.errors import InputError
+    from ocp.errors import InputError
     tr = EstimationTranscription(_problem([_segment("a", np.linspace(0, 1, 11), 0.1)]))
     with pytest.raises(InputError, match=rf"IPOPT refused its options \['{list(option)[0]}'\] "
                                          rf"\(.*{detail}"):

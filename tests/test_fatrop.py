@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from mintime.cli import main
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events.run import make_problem, run
 from ocp.fatrop import StageNLP
 from ocp.solve import Solver

@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.fit.fitted import added_before, fitted_text, set_values
 from vehicle import model as vm
 

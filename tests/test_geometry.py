@@ -74,7 +74,7 @@ def test_steering_and_mirror_symmetry(spec):
 # ---------------------------------------------------- hardpoint validity checks (issue 11)
 from dataclasses import replace as _replace  # noqa: E402
 
-from mintime.errors import InputError  # noqa: E402
+from ocp.errors import InputError  # noqa: E402
 from vehicle.kinematics import check_corner, default_corners, solve_pose  # noqa: E402
 
 _FRONT = default_corners()["front"]

@@ -13,7 +13,7 @@ The invariant (:func:`check_outcome`): :func:`vehicle.model.load` either
   the tyre radius and stiffness from the .tir, link stiffnesses, roll centres from hardpoints)
   lies inside its hard range (``vehicle/ranges.py``), whose ``warnings`` are strings and
   ``defaulted`` declared keys, and whose tyre gives finite forces at its nominal load; or
-- raises :class:`~mintime.errors.InputError` with a non-empty message of at most three lines
+- raises :class:`~ocp.errors.InputError` with a non-empty message of at most three lines
   that names the file (the case's directory appears in it),
 
 and nothing else: any other exception fails, and so does a RuntimeWarning (an overflow or a
@@ -39,7 +39,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.parameters import DEFAULT_VEHICLE, VehicleSpec
 from vehicle.ranges import range_of
 

@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.kinematics import (CornerGeometry, KinematicFit, default_corners,
                                 side_view, solve_pose, spin_axis_from, summary)
 

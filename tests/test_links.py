@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle import links
 
 A_, B_, C_ = (-0.136, 0.187, -0.084), (0.305, 0.028, -0.097), (0.000, 0.554, -0.088)

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import ALIASES, WHEELS, _ALIAS_LOOKUP, _name_key
 from mintime.logs.write import LOGGER_NAMES
 from mintime.logs.channel_map import read_channel_map

@@ -19,7 +19,7 @@ increasing,
   channels, every channel a finite float array on that grid, in its SI unit and inside the
   module's own plausibility limits (a value the reader would refuse must not come out of it by
   interpolation either); or
-- raises :class:`~mintime.errors.InputError` whose message is non-empty, at most three lines and
+- raises :class:`~ocp.errors.InputError` whose message is non-empty, at most three lines and
   4000 characters, and names the log file or the channel map file,
 
 and nothing else: any other exception fails the test, and so does an example running longer than
@@ -60,7 +60,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import ALIASES, UNITS, WHEELS, _KIND, LogWarning, _name_key, _si_factor
 from mintime.logs.checks import PLAUSIBLE, POSITION_MAX, SIDESLIP_MAX, WHEEL_SPEED_MAX
 from mintime.logs.csv_tables import _split_header

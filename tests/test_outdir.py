@@ -18,7 +18,7 @@ import pytest
 import mintime.events.run
 from mintime import files
 from mintime.cli import main
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events import report
 from ocp.solution import Solution
 from vehicle import model as vehicle_model

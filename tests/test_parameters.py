@@ -1,7 +1,7 @@
 """Validation of the vehicle file (vehicle/parameters.py, vehicle/model.py ``load``).
 
 Every bad vehicle file must raise one :class:`InputError` whose message names the offending key
-and what is allowed (the project's error contract, mintime/errors.py).  Each test writes a copy of
+and what is allowed (the project's error contract, ocp/errors.py).  Each test writes a copy of
 the shipped default car with one defect to ``tmp_path`` (the tyre file rewritten to the absolute
 path of the shipped .tir, so the copy is self-contained) and loads it with
 :func:`vehicle.model.load`.
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.model import declared_params, load
 from vehicle.parameters import DEFAULT_VEHICLE
 

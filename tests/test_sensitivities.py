@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from mintime.cli import main
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events import run as runner
 from mintime.studies import sensitivities
 from mintime.studies.sensitivities import STEPS, compute, realistic_change, row, transcription_of

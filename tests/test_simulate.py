@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from mintime.cli import main
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events.run import run
 from mintime.events.simulate import SimulationResult, read_inputs, replay_segment
 from ocp.model import ModelBuilder

@@ -17,7 +17,7 @@ import pytest
 import mintime.events.run as runner
 import ocp.solve
 from mintime.cli import format_table, main
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events import report
 from mintime.events.run import run
 from tracks.events import TRACK_MESH_GRADING, Event, TimedSegment, acceleration, get_event

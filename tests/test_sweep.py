@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from mintime import cli
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events.run import run
 from mintime.studies import sweep_worker
 from mintime.studies import sweep as sw

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from mintime.cli import main
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events import manoeuvres
 from mintime.fit import synth
 from mintime.logs.channels import LogWarning

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from tracks import Event, ReferenceLine, TimedSegment, acceleration, get_event, load_track, skidpad
 from tracks import loaders
 from tracks.geometry import self_crossing

@@ -17,7 +17,7 @@ The invariant (:func:`check_outcome`): ``load_track`` either returns a
 from 0 strictly increasing, widths > 0, a length within the loader's limits, no self-crossing
 (checked here by an all-pairs segment test, independent of the loader's grid search) and
 ``1 - n kappa >= MIN_FOLD`` over the whole width at every node (computed here from the arrays)
--- or raises :class:`~mintime.errors.InputError` whose message is at most three lines and
+-- or raises :class:`~ocp.errors.InputError` whose message is at most three lines and
 names the file.  Nothing else: any other exception, a numpy RuntimeWarning or an example past
 :data:`TIME_LIMIT` (SIGALRM) fails.
 
@@ -44,7 +44,7 @@ import yaml
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from tracks import load_track
 from tracks import loaders
 

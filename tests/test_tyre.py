@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.tyre import MagicFormula, TirData, read_tir
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from tracks.loaders import CSV_EXTENSIONS, YAML_EXTENSIONS, load_track
 from tracks.reference import ReferenceLine, Segment
 

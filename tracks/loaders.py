@@ -24,7 +24,7 @@ smoothed by :mod:`tracks.smoothing` (1 m resampling, Whittaker smoother with 12 
 wavelength, deviation bounded to 0.2 m) and the largest distance from the raw centreline points to
 the smoothed line is kept in ``ReferenceLine.smoothing_deviation`` (FSG.yaml: 0.20 m; 0.21 m to the
 cone-polygon midpoints used by the tests).  Every problem with a file raises one
-:class:`mintime.errors.InputError` naming the file, the problem and the fix.
+:class:`ocp.errors.InputError` naming the file, the problem and the fix.
 
 Checks (issue 11), each an InputError saying where (line / cone, or s, x, y) and how to fix it:
 
@@ -58,7 +58,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from tracks.geometry import (catmull_rom, distance_near_index, nearest_on_polyline, self_crossing,
                              vertex_params)
 from tracks.reference import ReferenceLine

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 
 __all__ = ["Segment", "ReferenceLine"]
 

@@ -44,7 +44,7 @@ import math
 from types import ModuleType
 from typing import Any, Sequence
 
-from mintime.errors import InputError, ModelError
+from ocp.errors import InputError, ModelError
 from ocp.model import Model
 from vehicle.context import suggest
 from vehicle.declarations import Candidate

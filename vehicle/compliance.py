@@ -36,7 +36,7 @@ import math
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle import links
 from vehicle.context import FRONT, G, LEFT, WHEELS, Context, expand
 from vehicle.declarations import STEADY_CIRCLE, Candidate, Param

@@ -10,7 +10,7 @@ accumulators.  ``finalize`` runs after every ``apply``, so equations that need e
 (Newton's law for the body, the wheels' spin) are written there; it may read any quantity it
 declares in ``FINALIZE_READS`` and its own ``PROVIDES``.
 
-The declarations are checked twice, and every failure is a :class:`mintime.errors.ModelError`
+The declarations are checked twice, and every failure is a :class:`ocp.errors.ModelError`
 naming the effect and the quantity: before anything is applied, :func:`declarations` checks that
 each name in ``READS`` is provided by an earlier effect (``FINALIZE_READS``: by any effect), with
 the close matches of a misspelt name; while an effect runs, the :class:`Context` knows which one
@@ -35,7 +35,7 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import casadi as ca
 
-from mintime.errors import ModelError
+from ocp.errors import ModelError
 from ocp.model import ModelBuilder
 
 WHEELS = ("fl", "fr", "rl", "rr")

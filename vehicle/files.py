@@ -1,7 +1,7 @@
 """Reading the vehicle's input files (vehicle TOML, ``.tir``): every failure an InputError.
 
 :func:`read_text` returns the text of a small UTF-8 file, and turns everything else into one
-:class:`mintime.errors.InputError` naming the file and what to do: a missing path, a directory, a
+:class:`ocp.errors.InputError` naming the file and what to do: a missing path, a directory, a
 pipe or device (reading a pipe would wait forever), a path the system refuses (a name too long,
 a NUL character, no permission), a file larger than the limit, a binary file (a NUL byte) and a
 file that is not UTF-8.  :func:`parse_toml` adds TOML syntax errors and files nested so deeply
@@ -15,7 +15,7 @@ import stat
 import tomllib
 from pathlib import Path
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 
 MAX_BYTES = 1_000_000   # a vehicle file is ~10 kB, a .tir ~20 kB: 1 MB is no such file
 

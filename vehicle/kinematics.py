@@ -57,7 +57,7 @@ from typing import Any
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 
 _Z = np.array([0.0, 0.0, 1.0])
 _Y = np.array([0.0, 1.0, 0.0])
@@ -369,7 +369,7 @@ def sphere_intersection(centres: tuple, radii: tuple, near: np.ndarray) -> np.nd
 
     Raises
     ------
-    mintime.errors.InputError
+    ocp.errors.InputError
         If the spheres do not meet (the linkage cannot be assembled).
     """
     p1, p2, p3 = centres
@@ -566,7 +566,7 @@ def solve_pose(corner: CornerGeometry, travel: float, rack: float = 0.0) -> Pose
 
     Raises
     ------
-    mintime.errors.InputError
+    ocp.errors.InputError
         If the linkage cannot be assembled or the travel is not reached.
     """
     return _pose(corner, _theta_for_travel(corner, float(travel)), travel, rack)

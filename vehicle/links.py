@@ -40,7 +40,7 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 
 LINKS = ("lower_front", "lower_rear", "upper_front", "upper_rear", "tie_rod", "push_rod")
 RCOND_MIN = 1e-8    # smallest reciprocal condition number of the scaled equilibrium matrix

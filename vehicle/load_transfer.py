@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.context import FRONT, G, LEFT, WHEELS, Context
 from vehicle.declarations import Param
 

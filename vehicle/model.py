@@ -150,7 +150,7 @@ def build_vehicle(spec: VehicleSpec, name: str = "vehicle",
                   effects: Sequence[ModuleType] = EFFECTS) -> Model:
     """The time-domain vehicle model of ``spec`` (states, controls, algebraics by name).
 
-    ``effects`` is the registry (default :data:`EFFECTS`); a :class:`mintime.errors.ModelError`
+    ``effects`` is the registry (default :data:`EFFECTS`); a :class:`ocp.errors.ModelError`
     if the effects' declarations are wrong (:func:`assemble`).  The candidate build, in which
     every candidate effect of :func:`vehicle.candidates.catalogue` is present with its
     magnitude a parameter, is :func:`vehicle.candidates.build_candidate_model`.

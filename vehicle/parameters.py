@@ -4,7 +4,7 @@ Every physical effect module declares the keys it reads as :class:`Param` entrie
 SI unit, allowed range, default).  :func:`load_vehicle` reads a TOML file, checks every key against
 those declarations and returns a :class:`VehicleSpec`.  Anything wrong -- a missing key, a key
 nobody declared, a wrong type, a value outside its physical range, a tyre file that does not exist --
-raises one :class:`mintime.errors.InputError` that names the file, the key, the value and what is
+raises one :class:`ocp.errors.InputError` that names the file, the key, the value and what is
 allowed.  Units in the file are SI (angles in rad); see ``doc/develop.md``.
 
 Plausibility (issue 11): on top of a key's declared ``lo``/``hi``, every number has a hard and
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.declarations import REQUIRED, Param
 from vehicle.files import parse_toml, read_text
 from vehicle.ranges import range_of

@@ -68,7 +68,7 @@ from typing import Any, Union
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.context import suggest
 from vehicle.files import read_text
 

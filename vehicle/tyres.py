@@ -29,7 +29,7 @@ from pathlib import Path
 
 import casadi as ca
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.context import LEFT, WHEELS, Context, smooth_max
 from vehicle.declarations import (FAST_STEP_STEER, HARD_BRAKING, PANIC_BRAKING, STEADY_CIRCLE,
                                   Candidate, Param)

@@ -59,7 +59,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from ocp.model import Model
 from ocp.simulate import add_planar_pose, consistent_algebraics, quiet_stderr
 from vehicle.context import suggest

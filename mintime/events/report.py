@@ -18,7 +18,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from mintime import __version__, files
-from mintime.errors import SolveError
+from ocp.errors import SolveError
 from mintime.events.run import RunResult
 from ocp.solution import Solution
 from vehicle.context import G

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events.guess import mirrored, speed_profile
 from ocp.model import Model
 from ocp.solution import Solution

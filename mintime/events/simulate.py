@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.files import write_atomically
 from mintime.logs.write import write_log
 from ocp.model import Model

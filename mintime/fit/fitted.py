@@ -22,7 +22,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.parameters import VehicleSpec
 
 DEFAULT_CAR = Path(__file__).resolve().parents[2] / "vehicle" / "data" / "default_car.toml"

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from ocp.model import Model, Var, extend
 from ocp.simulate import add_planar_pose
 

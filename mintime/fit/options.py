@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.fit.observations import BY_CHANNEL, OFFSET_PRIOR
 from vehicle.candidates import catalogue
 from vehicle.context import suggest

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.fit import fit_guess
 from mintime.fit.observations import (BY_CHANNEL, OBSERVATIONS, OFFSET_BOUND, WHEELS,
                                       measurement_model)

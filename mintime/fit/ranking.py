@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.fit import significance, verdict_rules
 from mintime.fit.analysis import channel_metrics
 from mintime.fit.fitted import added_before

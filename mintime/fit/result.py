@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from mintime.errors import SolveError
+from ocp.errors import SolveError
 from mintime.fit.options import Options
 from ocp.estimation_result import FitResult
 

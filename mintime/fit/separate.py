@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mintime.errors import InputError, MintimeError
+from ocp.errors import InputError, MintimeError
 from mintime.fit.synth import NOISE, RATE, model_run
 from vehicle.parameters import VehicleSpec
 

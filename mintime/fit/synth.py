@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events import run as runner
 from mintime.events import simulate as sim
 from mintime.events.manoeuvres import DRIVEN, describe, drive

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import (ALIASES, CHANNELS, REQUIRED, REQUIRED_ONE_OF, _ALIAS_LOOKUP,
                                    _CHANNEL_KEYS, _accepted_units, _canonical_unit, _cut,
                                    _name_key, _shown)

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.context import G
 
 

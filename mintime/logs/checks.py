@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import (CHANNELS, MIN_RATE, REQUIRED, REQUIRED_ONE_OF, _KIND,
                                    _canonical_unit, _cut, _unit_key)
 from mintime.logs.series import _Report, _Series

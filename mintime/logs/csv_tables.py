@@ -10,7 +10,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channel_map import _check_required, _pick_columns
 from mintime.logs.channels import _cut, _shown, _si_factor
 from mintime.logs.series import _Report, _Series

@@ -13,7 +13,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channel_map import _Pick, _check_required, _pick_columns
 from mintime.logs.channels import _shown, _si_factor
 from mintime.logs.csv_tables import _to_si

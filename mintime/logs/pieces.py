@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import CHANNELS, Log
 from mintime.logs.checks import (MAX_UPSAMPLING, _check_magnitudes, _clean_time, _exclude,
                                  _median_interval)

@@ -67,7 +67,7 @@ speeds (km/h): converting them to rad/s needs ``tyre_radius``.
 
 Validation
 ----------
-Every problem is an :class:`~mintime.errors.InputError` naming the file, the channel, the value and
+Every problem is an :class:`~ocp.errors.InputError` naming the file, the channel, the value and
 the fix, or a :class:`LogWarning` (emitted with :func:`warnings.warn` and kept in
 :attr:`Log.warnings`):
 
@@ -118,7 +118,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channel_map import _as_map
 from mintime.logs.channels import Log, _shown
 from mintime.logs.csv_tables import _read_csv

@@ -8,7 +8,7 @@ import os
 import stat
 from pathlib import Path
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import _shown
 
 

@@ -11,7 +11,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.logs.channels import CHANNELS, WHEELS, _CORNER_WORDS, Log, _si_factor
 
 

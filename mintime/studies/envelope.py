@@ -45,7 +45,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from mintime.arguments import ranged_arg
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.files import check_out_dir, write_atomically
 from ocp import jit
 from ocp.model import Model

@@ -39,7 +39,7 @@ from matplotlib.figure import Figure
 
 from mintime import __version__, files
 from mintime.arguments import add_car_options, ranged_arg
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events import run as runner
 from mintime.events.run import RunResult, make_problem
 from ocp.derivatives import structured_derivatives

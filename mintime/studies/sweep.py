@@ -50,7 +50,7 @@ import numpy as np
 
 from mintime import files
 from mintime.arguments import add_car_options
-from mintime.errors import InputError, SolveError
+from ocp.errors import InputError, SolveError
 from mintime.events import report
 from mintime.events.run import RunResult
 from mintime.studies.sweep_case import (KEY_VERSION, Axis, Case, axis_from_toml, cartesian,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from vehicle.parameters import VehicleSpec, closest
 
 KEY_VERSION = 1          # bump when the meaning of a case's fields changes

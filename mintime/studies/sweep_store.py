@@ -20,7 +20,7 @@ import sqlite3
 from datetime import datetime
 from pathlib import Path
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 
 FILE = "sweep.sqlite"
 

@@ -28,7 +28,7 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from mintime.errors import InputError
+from ocp.errors import InputError
 from mintime.events.run import (GUESS_MU, MAX_TIME_S, default_intervals, initial_guess, lap_times,
                                 make_problem, mirror_check, score)
 from mintime.studies.sweep_case import Case, file_sha256
