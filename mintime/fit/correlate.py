@@ -115,7 +115,9 @@ def fit_strategy(options: Options, progress=None) -> Callable[[EstimationSolver]
     then by a homotopy in the channel weights (:func:`_homotopy`).  The converged attempt with
     the lowest chi^2 is the result (else the last); ``stats['attempts']`` records each
     attempt's start, status, iterations and chi^2 per degree of freedom, and ``iterations``
-    counts them all."""
+    counts them all.  Two converged attempts from different starts that end at the same chi^2
+    (1e-6 relative) confirm the optimum: the misfit is then the model's, not a lost start, and
+    no further attempt is made."""
     def run(solver: EstimationSolver) -> FitResult:
         pb = solver.tr.problem
         car = [n for n in options.free if n in pb.free and pb.free[n][0] < pb.free[n][1]]
@@ -135,11 +137,20 @@ def fit_strategy(options: Options, progress=None) -> Callable[[EstimationSolver]
                           "chi2_per_dof": res.chi2_per_dof})
             if res.stats["success"] and res.chi2_per_dof <= CHI2_RETRY:
                 break
+            if _confirmed(results):
+                break
         ok = [r for r in results if r.stats["success"]]
         best = min(ok, key=lambda r: r.chi2) if ok else results[-1]
         best.stats.update(attempts=tried, iterations=sum(t["iterations"] for t in tried))
         return best
     return run
+
+
+def _confirmed(results: list[FitResult]) -> bool:
+    """Whether two converged results reached the same chi^2 (1e-6 relative)."""
+    ok = [r.chi2 for r in results if r.stats["success"]]
+    return any(abs(a - b) <= 1e-6 * max(abs(a), 1.0)
+               for i, a in enumerate(ok) for b in ok[i + 1:])
 
 
 HOMOTOPY_LOOSE = 10.0   # sigma factor of the measured outputs in the homotopy's first solve
