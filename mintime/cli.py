@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import re
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -577,11 +578,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             return cmd_compare(args, sys.stdout, sys.stderr)
         return cmd_solve(args, sys.stdout, sys.stderr)
     except MintimeError as exc:
-        print(f"mintime: error: {exc}", file=sys.stderr)
+        print(f"mintime: error: {one_line(str(exc))}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("\nmintime: interrupted", file=sys.stderr)
         return 130
+
+
+def one_line(message: str) -> str:
+    """``message`` with its control characters written as escapes (``\\r``, ``\\n``, ``\\x1b``):
+    an error is one line however its input was spelt (a file name or an argument holding a
+    carriage return would otherwise split it)."""
+    return re.sub(r"[\x00-\x1f\x7f]", lambda m: repr(m.group())[1:-1], message)
 
 
 if __name__ == "__main__":

@@ -390,3 +390,13 @@ def test_solve_compliant_flag(tmp_path, capsys):
                  "--out", str(out)]) == 0
     header = (out / "channels.csv").read_text().splitlines()[0]
     assert "theta_z_fl [rad]" in header and "e_fl_tie_rod [m]" in header
+
+
+def test_an_error_is_one_line_whatever_the_input_holds(capsys):
+    """An argument holding a carriage return or a newline (found by the property tests: an
+    event named '0\\r0'): the error stays one line, the control characters written as escapes,
+    exit code 2."""
+    assert main(["solve", "0\r0\n1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "'0\\r0\\n1'" in err and err.startswith("mintime: error: unknown event")
