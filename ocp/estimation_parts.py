@@ -89,7 +89,8 @@ def profile_fit(parts: list[tuple[EstimationSolver, FitResult]], name: str,
     """Fit one shared parameter ``name`` over independent segments, each kept in its own
     solver: Newton's method on the profile objective ``F(theta) = sum_s F_s(theta)``, each
     ``F_s`` a segment's optimum with ``theta`` held (a warm re-solve), whose slope is the
-    segment's score (the envelope theorem: :meth:`EstimationSolver.score`).  The curvature
+    segment's score (the envelope theorem: :meth:`EstimationSolver.score`); over 60 lines by
+    its docstring (the body is about 50), the Newton loop kept whole.  The curvature
     starts at ``information`` (the sum of the segments' score-test information at ``start``)
     and is updated by secants; a step that raises ``F`` is halved; it stops when the step is
     below ``tol`` standard errors (0.05: a twentieth of the estimate's own uncertainty).  Where

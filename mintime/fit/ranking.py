@@ -315,25 +315,7 @@ def verdict(rows: list[dict], base: FitResult, alpha: float) -> dict:
                    "noise", "false_alarm_rate": alpha, "critical": crit, "effect": None,
            "chi2_per_dof_before": base.chi2_per_dof}
     if not sig:
-        drop = best["refit"]["chi2_drop"] if best else 0.0
-        out["text"] = (f"no effect explains a significant part of the residual (largest chi^2 "
-                       f"drop {drop:.1f} <= {crit:.1f}" +
-                       (f", {best['name']}" if best else "") + ")")
-        if stat:
-            top = max(stat, key=lambda r: r["refit"]["chi2_drop"])
-            ch = top["refit"]["largest_change"]
-            out["text"] = (f"no effect is a finding: {top['name']} is significant (chi^2 drop "
-                           f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}, {top['parameter']} = "
-                           f"{top['refit']['magnitude']:.4g}) but moves no fitted channel by "
-                           f"as much as its noise (largest {ch['value']:.2f} sigma, "
-                           f"{ch['channel']}); logs nearer the limit where it acts would show "
-                           "it")
-        if away:
-            top = max(away, key=lambda r: r["refit"]["chi2_drop"])
-            out["text"] = (f"no effect is a finding: {top['name']} lowers chi^2 (drop "
-                           f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}) but moves the fitted "
-                           f"channels away from the data where it acts: "
-                           f"{verdict_rules.where_text(top['refit']['acting'])}")
+        out["text"] = _no_finding(best, stat, away, crit)
         remainder = base.chi2_per_dof
     elif _small_share(max(sig, key=lambda r: r["refit"]["chi2_drop"]), base, out):
         remainder = base.chi2_per_dof
@@ -411,3 +393,29 @@ def _small_share(top: dict, base: FitResult, out: dict) -> bool:
                    "something no candidate covers (an effect outside the catalogue, or a model "
                    "or sensor error)")
     return True
+
+
+def _no_finding(best: dict | None, stat: list[dict], away: list[dict], crit: float) -> str:
+    """The verdict's text when no candidate is a finding: none significant (the largest drop),
+    a significant one that moves no channel by its noise, or one that moves the channels away
+    from the data where it acts."""
+    drop = best["refit"]["chi2_drop"] if best else 0.0
+    text = (f"no effect explains a significant part of the residual (largest chi^2 "
+               f"drop {drop:.1f} <= {crit:.1f}" +
+               (f", {best['name']}" if best else "") + ")")
+    if stat:
+        top = max(stat, key=lambda r: r["refit"]["chi2_drop"])
+        ch = top["refit"]["largest_change"]
+        text = (f"no effect is a finding: {top['name']} is significant (chi^2 drop "
+                   f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}, {top['parameter']} = "
+                   f"{top['refit']['magnitude']:.4g}) but moves no fitted channel by "
+                   f"as much as its noise (largest {ch['value']:.2f} sigma, "
+                   f"{ch['channel']}); logs nearer the limit where it acts would show "
+                   "it")
+    if away:
+        top = max(away, key=lambda r: r["refit"]["chi2_drop"])
+        text = (f"no effect is a finding: {top['name']} lowers chi^2 (drop "
+                   f"{top['refit']['chi2_drop']:.1f} > {crit:.1f}) but moves the fitted "
+                   f"channels away from the data where it acts: "
+                   f"{verdict_rules.where_text(top['refit']['acting'])}")
+    return text

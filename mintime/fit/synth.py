@@ -309,6 +309,9 @@ def synth(spec: VehicleSpec, manoeuvre: str, overrides: dict, noise: bool, seed:
           gyros: bool = False, pedals: str = "noisy", **params: float) -> tuple[dict, dict]:
     """A synthetic log of ``manoeuvre`` and its truth.
 
+    Over 60 lines by its docstring and the truth record only (the body is some 30 lines): one
+    function is one place where every hidden value reaches ``truth.json``.
+
     Parameters
     ----------
     spec : VehicleSpec

@@ -33,19 +33,24 @@ from vehicle.candidates import catalogue
 PERCENTILES = (50.0, 75.0, 90.0, 97.5)   # of the operating quantity where it is positive
 
 
-def starts(candidate, pieces: list, spec) -> tuple[list[float], str | None]:
-    """The values a profile holds the threshold of ``candidate`` at: the :data:`PERCENTILES`
-    of its operating quantity over the logs' ``pieces`` (where positive), inside the
-    candidate's range ``lo..hi``; and why there are none (a log lacks a channel it needs, or
-    the logs never come near the range)."""
+def operating(candidate, pieces: list, spec) -> tuple[np.ndarray | None, str | None]:
+    """The operating quantity of threshold ``candidate`` over the logs' ``pieces`` (finite
+    values, concatenated), or None and why (a log lacks a channel it needs)."""
     values = []
     for piece in pieces:
         q = candidate.threshold(piece.channels, spec)
         if q is None:
-            return [], (f"log '{piece.name}' lacks a channel its operating quantity needs")
+            return None, f"log '{piece.name}' lacks a channel its operating quantity needs"
         values.append(np.asarray(q, float))
     q = np.concatenate(values)
-    q = q[np.isfinite(q) & (q > 0)]
+    return q[np.isfinite(q)], None
+
+
+def starts(candidate, q: np.ndarray) -> tuple[list[float], str | None]:
+    """The values a profile holds the threshold of ``candidate`` at: the :data:`PERCENTILES`
+    of its operating quantity ``q`` (where positive), inside the candidate's range
+    ``lo..hi``; and why there are none (the logs never come near the range)."""
+    q = q[q > 0]
     if q.size == 0:
         return [], "the logs never reach a positive operating quantity"
     out = sorted({float(v) for v in np.percentile(q, PERCENTILES)
@@ -55,19 +60,6 @@ def starts(candidate, pieces: list, spec) -> tuple[list[float], str | None]:
                     f"{candidate.unit}) does not meet the candidate's range {candidate.lo:.4g} "
                     f".. {candidate.hi:.4g}")
     return out, None
-
-
-def blind(row: dict, candidate, pieces: list, spec) -> bool:
-    """Whether the score test is blind to ``candidate`` held at ``row['value']``: a threshold
-    beyond every logged operating point (at its null, or simply never reached)."""
-    if candidate.threshold is None:
-        return False
-    peak = 0.0
-    for piece in pieces:
-        q = candidate.threshold(piece.channels, spec)
-        if q is not None and np.size(q):
-            peak = max(peak, float(np.nanmax(q)))
-    return row["value"] > peak
 
 
 def critical(alpha: float, n_tests: int) -> float:
@@ -117,7 +109,8 @@ def search(parts: list, problem, base, rows: list[dict], pieces: list, spec, alp
            ipopt: dict | None = None) -> None:
     """Give every threshold candidate the score test is blind to a profile test, in place.
 
-    For each such row of the ranking ``rows``: its starts (:func:`starts`), the profile
+    For each such row of the ranking ``rows`` (its held value above every logged operating
+    point): its starts (:func:`starts`), the profile
     (:func:`profile`) and the free refit from its best point (the ranking's refit,
     :func:`mintime.fit.ranking.refit`, over the parts held there); the row's ``statistic`` and
     ``statistic_robust`` become the refit's chi^2 drop (so that it ranks among the score
@@ -129,8 +122,12 @@ def search(parts: list, problem, base, rows: list[dict], pieces: list, spec, alp
     todo = []
     for r in rows:
         c = cands.get(r["parameter"])
-        if c is not None and blind(r, c, pieces, spec):
-            values, why = starts(c, pieces, spec)
+        if c is None or c.threshold is None:
+            continue
+        q, why = operating(c, pieces, spec)
+        # blind: the threshold held beyond every logged operating point (its null: no limit)
+        if q is None or r["value"] > (q.max() if q.size else 0.0):
+            values, why = ([], why) if q is None else starts(c, q)
             r["test"] = "profile"
             if why:
                 r["not_tested"] = f"a threshold beyond the logs, no profile: {why}"

@@ -145,9 +145,9 @@ def catalogue_status(spec, rows: list[dict], options, model) -> list[dict]:
         elif c.parameter in options.free:
             entry.update(ranked=False, why="fitted freely (--free)")
         elif c.parameter not in present:
-            entry.update(ranked=False, why="not in this model's structure (camber from the "
-                                           "hardpoints with [effects] kinematics)"
-                         if c.name.startswith("camber_gain") else "not in this model")
+            entry.update(ranked=False, why=f"{c.parameter} is no parameter of this model's "
+                                           "structure (the camber gains with [effects] "
+                                           "kinematics: camber from the hardpoints)")
         else:
             entry.update(ranked=False, why="not held in the fit")
         out.append(entry)
