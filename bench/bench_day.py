@@ -28,11 +28,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -44,6 +46,7 @@ from mintime.fit import synth
 from mintime.fit.options import Options
 from mintime.logs import read as logs
 from mintime.logs.write import write_log
+from ocp import parallel
 from vehicle.model import load
 
 DAY = [("acceleration", {}), ("skidpad", {}), ("coastdown", {}), ("step_steer", {}),
@@ -67,20 +70,65 @@ def write_day(directory: Path) -> list[Path]:
     return paths
 
 
+def _tree_rss_gb() -> float:
+    """Memory of this process and its children (the fit's forked workers): the sum of their
+    proportional set sizes (``Pss`` of /proc/PID/smaps_rollup: a page shared by n processes
+    -- the parent's memory inherited by a fork -- counts 1/n in each, so the sum is the
+    memory the tree takes, which a sum of resident sizes would count n times)."""
+    def pss(pid: str) -> float:
+        try:
+            for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Pss:"):
+                    return float(line.split()[1]) / 1024**2
+        except OSError:
+            pass
+        return 0.0
+    me = str(os.getpid())
+    try:
+        kids = Path(f"/proc/{me}/task/{me}/children").read_text().split()
+    except OSError:
+        kids = []
+    return pss(me) + sum(pss(k) for k in kids)
+
+
+class TreePeak(threading.Thread):
+    """The largest :func:`_tree_rss_gb` seen, sampled every 0.2 s while it runs (a peak
+    shorter than that may be missed)."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.peak, self._halt = 0.0, threading.Event()
+
+    def run(self) -> None:
+        while not self._halt.wait(0.2):
+            self.peak = max(self.peak, _tree_rss_gb())
+
+    def stop(self) -> float:
+        self._halt.set()
+        self.join()
+        return self.peak
+
+
 def fit(paths: list[str], rank: bool) -> dict:
-    """Correlate ``paths`` together (in this process) and return the figures."""
+    """Correlate ``paths`` together (in this process, its independent solves on the cores of
+    :func:`ocp.parallel.jobs`) and return the figures; ``peak_rss_gb`` is the whole process
+    tree's (this process and its workers, proportional set sizes sampled every 0.2 s),
+    ``peak_self_gb`` this process's own resident peak."""
     spec = load(None)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         pieces = [lg for p in paths for lg in logs.read_log(Path(p))]
+    sampler = TreePeak()
+    sampler.start()
     t0 = time.perf_counter()
     c = cor.correlate(spec, pieces, Options(candidates=rank, separate=False))
     wall = time.perf_counter() - t0
+    self_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2
     out = {"wall_s": wall, "iterations": c.fit.stats["iterations"],
            "chi2_per_dof": c.fit.chi2_per_dof, "log_s": float(sum(lg.t[-1] - lg.t[0]
                                                                   for lg in pieces)),
-           "timings": c.timings,
-           "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2}
+           "timings": c.timings, "jobs": parallel.jobs(), "peak_self_gb": self_gb,
+           "peak_rss_gb": max(sampler.stop(), self_gb)}
     if rank:
         out["verdict"] = c.verdict.get("text")
         out["significant"] = [r["name"] for r in c.candidates if r.get("significant")]
@@ -112,6 +160,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="runs per case (default 1)")
     ap.add_argument("--no-rank", action="store_true", help="fit the day without ranking")
     ap.add_argument("--only-each", action="store_true", help="only the logs one by one")
+    ap.add_argument("--only-day", action="store_true", help="only the day, not each log")
+    ap.add_argument("--jobs", type=int, default=None,
+                    help="worker processes of the fit (default: the cores; MINTIME_JOBS)")
     ap.add_argument("--out", type=Path, default=None, help="write the figures as JSON here")
     ap.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     ap.add_argument("--rank-child", action="store_true", help=argparse.SUPPRESS)
@@ -121,13 +172,18 @@ def main() -> None:
         return
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
+    if args.jobs is not None:
+        if args.jobs < 1:
+            ap.error("--jobs must be at least 1")
+        os.environ[parallel.ENV] = str(args.jobs)        # read by the children
     report = {"machine": machine(), "repeat": args.repeat, "each": {}}
     m = report["machine"]
     print(f"machine: nproc {m['nproc']}, {m['cpu_model']}, Python {m['python']}, CasADi "
-          f"{m['casadi']}; load average {m['load_start']} at the start", flush=True)
+          f"{m['casadi']}; load average {m['load_start']} at the start; fit jobs "
+          f"{parallel.jobs()}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         paths = write_day(Path(tmp))
-        for p in paths:
+        for p in ([] if args.only_day else paths):
             f = median_of([in_child([p], False) for _ in range(args.repeat)])
             report["each"][p.stem] = f
             print(f"{p.stem:<28} {f['log_s']:6.1f} s of log  {f['wall_s']:7.1f} s  "

@@ -20,7 +20,8 @@ from types import ModuleType
 from typing import Sequence, TextIO
 
 from mintime import __version__, files
-from mintime.arguments import MAX_TIME_HELP, add_car_options, max_time_arg, positive_arg
+from mintime.arguments import (MAX_TIME_HELP, add_car_options, max_time_arg, positive_arg,
+                               ranged_arg)
 from ocp.errors import InputError, MintimeError, SolveError
 from mintime.events import compare, report
 from mintime.events import run as runner
@@ -31,7 +32,7 @@ from mintime.fit import correlate_report, synth
 from mintime.fit import correlate as cor
 from mintime.fit.correlate_report import SYNTHETIC_NOTE, synthetic
 from mintime.fit.observations import BY_CHANNEL
-from mintime.fit.options import REFIT_TOP, Options
+from mintime.fit.options import MAX_JOBS, REFIT_TOP, Options
 from mintime.fit.result import FitNotConverged
 from mintime.fit.synth import (EXTRAS, JITTER_MAX, MANOEUVRES, MASS_ERROR_MAX, PEDALS,
                                parse_assignments)
@@ -144,6 +145,10 @@ def _add_correlate(sub) -> None:
                      help="rank also this candidate that adds states to the model (tyre "
                           "relaxation: relaxation_lateral, relaxation_longitudinal), in a build "
                           "of its own; implies --rank (--add of such an effect implies it)")
+    cor.add_argument("--jobs", metavar="N", type=ranged_arg(int, 1, MAX_JOBS, "processes"),
+                     default=None,
+                     help="worker processes for the logs' independent solves (default: every "
+                          "core this process may use, or the environment's MINTIME_JOBS)")
     cor.add_argument("--quiet", action="store_true", help="no progress display on stderr")
 
 
@@ -489,7 +494,7 @@ def cmd_correlate(args: argparse.Namespace, stdout: TextIO, stderr: TextIO) -> i
                       candidates=args.rank or args.add is not None or bool(args.own),
                       add=args.add, own=tuple(args.own),
                       # --add alone refits only that effect; --rank refits the top ones
-                      refit=0 if args.add and not args.rank else REFIT_TOP)
+                      refit=0 if args.add and not args.rank else REFIT_TOP, jobs=args.jobs)
     options.check()
     options.check_own()
     out_dir = args.out if args.out is not None else Path("results") / "correlate"

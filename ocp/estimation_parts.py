@@ -11,6 +11,7 @@ from ocp.estimation import EstimationSolver
 from ocp.estimation_problem import FitProblem
 from ocp.estimation_result import FitResult
 from ocp.estimation_transcription import EstimationTranscription
+from ocp.parallel import pmap
 
 
 def independent(problem: FitProblem) -> bool:
@@ -29,18 +30,21 @@ def solve_segments(problem: FitProblem, ipopt: dict | None = None, progress=None
     segments that did not converge -- every segment is solved, so all of them are named).
     ``strategy``: how a segment's solver is solved (default :meth:`EstimationSolver.solve`
     from the guess; e.g. stages, restarts).  The segments
-    share one compiled derivative library.  Also returns each segment's solver and result (for
-    score tests)."""
+    share one compiled derivative library; their solvers are built here, one after the other,
+    and solved on the machine's cores (:func:`ocp.parallel.pmap`).  Also returns each
+    segment's solver and result (for score tests)."""
     import dataclasses
 
     if not independent(problem):
         raise ValueError("the segments share free parameters; solve them together")
-    parts = []
-    for seg in problem.segments:
-        sub = dataclasses.replace(problem, segments=[seg])
-        solver = EstimationSolver(EstimationTranscription(sub), ipopt, progress)
-        parts.append((solver, strategy(solver) if strategy else solver.solve()))
-    return merge_results(list(problem.free), [r for _, r in parts]), parts
+    solvers = [EstimationSolver(EstimationTranscription(dataclasses.replace(
+        problem, segments=[seg])), ipopt, progress) for seg in problem.segments]
+    for s in solvers:
+        s.warm_nlp()                 # built once here, not in every worker that re-solves
+    results = pmap(lambda k: strategy(solvers[k]) if strategy else solvers[k].solve(),
+                   len(solvers))
+    parts = list(zip(solvers, results))
+    return merge_results(list(problem.free), results), parts
 
 
 def merge_results(free: list[str], results: list[FitResult]) -> FitResult:
@@ -108,10 +112,13 @@ def profile_fit(parts: list[tuple[EstimationSolver, FitResult]], name: str,
     warms = [r.warm for _, r in parts]
 
     def at(value):
-        res = [s.solve(w, free={name: (value, value)}) for (s, _), w in zip(parts, warms)]
+        def one(k):
+            r = parts[k][0].solve(warms[k], free={name: (value, value)})
+            return r, (parts[k][0].score(r, [name])[name] if r.stats["success"] else np.nan)
+        res, scores = zip(*pmap(one, len(parts)))
         ok = all(r.stats["success"] for r in res)
-        score = sum(s.score(r, [name])[name] for (s, _), r in zip(parts, res)) if ok else np.nan
-        return res, ok, score, sum(r.stats["objective"] for r in res)
+        return list(res), ok, (sum(scores) if ok else np.nan), sum(r.stats["objective"]
+                                                                 for r in res)
 
     if all(_held_at(s, r, name, theta) for s, r in parts):
         res = [r for _, r in parts]
@@ -160,7 +167,7 @@ def merged_score_test(parts: list[tuple[EstimationSolver, FitResult]],
                       names: list[str]) -> dict[str, dict]:
     """:meth:`EstimationSolver.score_test` over independent segments: scores and information
     add up (the segments' data are independent), signatures are concatenated."""
-    tests = [solver.score_test(res, names) for solver, res in parts]
+    tests = pmap(lambda k: parts[k][0].score_test(parts[k][1], names), len(parts))
     out = {}
     for n in names:
         s = sum(t[n]["score"] for t in tests)

@@ -8,11 +8,18 @@ marks do nothing.
 
 Tests marked ``long`` (minutes each) are skipped unless asked for: ``pytest -m long`` or
 ``MINTIME_LONG=1``.
+
+Under xdist the workers already take every core: a fit's own worker processes
+(:mod:`ocp.parallel`) are then one per test (``MINTIME_JOBS=1``, unless set), and the tests of
+the parallel solves ask for two themselves.
 """
 
 import os
 
 import pytest
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("MINTIME_JOBS", "1")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -197,6 +197,7 @@ def test_standing_parts_are_not_fitted(tmp_path, spec, runs):
     (dict(sigma={"ay": -1.0}), "sigma ay=-1.0 must be a positive number"),
     (dict(sigma={"lap_time": 1.0}), "'lap_time', which is not a fitted channel"),
     (dict(free=("massx",)), "--free names 'massx'"),
+    (dict(jobs=0), "--jobs 0 is out of range; give 1 to 256"),
 ])
 def test_bad_options(tmp_path, spec, runs, opt, match):
     """Options out of range are input errors naming the option and the allowed range."""
@@ -240,6 +241,8 @@ def test_cli_synth_then_correlate(tmp_path, capsys):
      r"unknown candidate effect 'relaxation_lateal'; candidates: .*did you mean "
      r"'relaxation_lateral'"),
     (["correlate", "LOG", "--add", "dragg"], r"unknown candidate effect 'dragg'"),
+    (["correlate", "LOG", "--jobs", "0"], r"--jobs: must be an integer from 1 to 256.*'0'"),
+    (["correlate", "LOG", "--jobs", "two"], r"--jobs: must be an integer .*'two'"),
     (["correlate", "LOG", "--own", "drag"], r"--own drag: this candidate is in the shared build "
                                             r"and ranked anyway; --own takes .*relaxation_lateral"),
 ])
@@ -252,8 +255,9 @@ def test_cli_errors(tmp_path, capsys, args, match):
             str(tmp_path / a) if a.endswith(".csv") else a for a in args]
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "mintime: error:" in err and "Traceback" not in err
     import re
+    # argparse's own range check says "mintime correlate: error:"
+    assert re.search(r"mintime( correlate)?: error:", err) and "Traceback" not in err, err
     assert re.search(match, err), err
 
 

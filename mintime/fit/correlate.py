@@ -30,6 +30,7 @@ Settings that shape the answer, all recorded in ``correlate.json``:
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from mintime.fit import thresholds, verdict_rules
@@ -39,6 +40,7 @@ from mintime.fit.problem import INPUTS, _value, fit_problem, held
 from mintime.fit.ranking import (add_effect, rank_candidates, refit_candidates, widen_first,
                                  separate_look_alikes, verdict)
 from mintime.fit.result import Correlation, FitNotConverged
+from ocp import parallel
 from ocp.estimation import EstimationSolver
 from ocp.estimation_parts import independent, solve_segments
 from ocp.estimation_result import FitResult
@@ -50,10 +52,15 @@ from vehicle.parameters import VehicleSpec
 def correlate(spec: VehicleSpec, logs: list, options: Options | None = None, progress=None,
               ipopt: dict | None = None) -> Correlation:
     """Fit the model of ``spec`` to ``logs`` (see the module docstring); SolveError if IPOPT
-    did not converge."""
-    import time
-
+    did not converge.  The logs' independent solves run on ``options.jobs`` worker processes
+    (:mod:`ocp.parallel`; the same answer as one)."""
     options = options or Options()
+    with parallel.jobs_limit(options.jobs):
+        return _correlate(spec, logs, options, progress, ipopt)
+
+
+def _correlate(spec: VehicleSpec, logs: list, options: Options, progress,
+               ipopt: dict | None) -> Correlation:
     options.check_own()
     if options.add:
         if find(options.add).own_build and options.add not in options.own:

@@ -13,6 +13,7 @@ from vehicle.context import suggest
 
 
 REFIT_TOP = 3            # candidates refitted after the ranking
+MAX_JOBS = 256           # worker processes of the independent solves
 VISIBLE = 1.0            # noise sigmas a finding must move some fitted channel by
 
 
@@ -36,6 +37,7 @@ class Options:
     add: str | None = None
     separate: bool = True
     own: tuple[str, ...] = ()
+    jobs: int | None = None             # worker processes (None: ocp.parallel.jobs())
 
     def check_own(self) -> None:
         """InputError for an ``own`` (or ``add``) name that is no candidate, or for ``own``
@@ -66,6 +68,11 @@ class Options:
                     not (np.isfinite(val) and val > 0):
                 raise InputError(f"--offset-prior {ch}={val!r} must be a positive number "
                                  f"[{BY_CHANNEL[ch].unit}] (default {OFFSET_PRIOR[ch]:.3g})")
+        if self.jobs is not None and (isinstance(self.jobs, bool) or
+                                      not isinstance(self.jobs, int) or
+                                      not 1 <= self.jobs <= MAX_JOBS):
+            raise InputError(f"--jobs {self.jobs!r} is out of range; give 1 to {MAX_JOBS} "
+                             "worker processes (default: the cores)")
         if not 2.0 <= self.mesh_rate <= 200.0:
             raise InputError(f"--mesh-rate {self.mesh_rate:g} Hz is out of range; give 2 to "
                              "200 Hz (default 25)")

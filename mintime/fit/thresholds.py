@@ -28,6 +28,7 @@ import numpy as np
 
 from mintime.fit import significance
 from mintime.fit.ranking import Refitter, refit
+from ocp.parallel import pmap
 from vehicle.candidates import catalogue
 
 PERCENTILES = (50.0, 75.0, 90.0, 97.5)   # of the operating quantity where it is positive
@@ -68,9 +69,11 @@ def critical(alpha: float, n_tests: int) -> float:
 
 
 def held_at(parts: list, name: str, value: float) -> list:
-    """The base fit's independent parts re-solved, warm, with ``name`` held at ``value``."""
-    return [(solver, solver.solve(res.warm, free={name: (value, value)}))
-            for solver, res in parts]
+    """The base fit's independent parts re-solved, warm, with ``name`` held at ``value`` (on
+    the machine's cores, :func:`ocp.parallel.pmap`)."""
+    done = pmap(lambda k: parts[k][0].solve(parts[k][1].warm, free={name: (value, value)}),
+                len(parts))
+    return [(solver, r) for (solver, _), r in zip(parts, done)]
 
 
 def drop(base_segments, segments, measured: tuple, share: float) -> float:
