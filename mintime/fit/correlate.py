@@ -37,8 +37,8 @@ from mintime.fit import thresholds, verdict_rules
 from mintime.fit.analysis import analyse
 from mintime.fit.options import Options
 from mintime.fit.problem import INPUTS, _value, fit_problem, held
-from mintime.fit.ranking import (add_effect, rank_candidates, refit_candidates, widen_first,
-                                 separate_look_alikes, verdict)
+from mintime.fit.ranking import (add_effect, order_by_refits, rank_candidates,
+                                 refit_candidates, separate_look_alikes, verdict, widen_first)
 from mintime.fit.result import Correlation, FitNotConverged
 from ocp import parallel
 from ocp.estimation import EstimationSolver
@@ -95,6 +95,7 @@ def _correlate(spec: VehicleSpec, logs: list, options: Options, progress,
         t2 = time.perf_counter()
         corr.timings["rank_s"] = t2 - t1
         joint = refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        order_by_refits(corr.candidates)
         widen_first(corr.candidates, res, joint)
         corr.catalogue = verdict_rules.catalogue_status(spec, corr.candidates, options,
                                                         problem.model)

@@ -205,6 +205,21 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     return refitter
 
 
+def order_by_refits(rows: list[dict]) -> None:
+    """Rank again, in place, once the refits are in: the converged refits first, by their chi^2
+    drop (the likelihood-ratio evidence of a refit, which the score statistic only approximates
+    to first order), then the others by their statistic as before; ``rank`` renumbered.  Two
+    candidates that explain alike to first order -- a brake balance and a rotor inertia both
+    slowing the rear wheels of a stop -- are ordered by what their refits explain, so that the
+    table's first is the candidate whose refit explains most (the verdict's)."""
+    refitted = [r for r in rows if (r.get("refit") or {}).get("converged")]
+    rest = [r for r in rows if r not in refitted]
+    refitted.sort(key=lambda r: -r["refit"]["chi2_drop"])
+    rows[:] = refitted + rest
+    for i, r in enumerate(rows):
+        r["rank"] = i + 1
+
+
 def add_effect(spec: VehicleSpec, parts: list, problem: FitProblem, base: FitResult,
                rows: list[dict], name: str, ipopt: dict | None = None,
                joint: tuple | None = None) -> dict:
