@@ -170,14 +170,15 @@ def test_a_misfitting_channel_is_weighted_by_its_dispersion():
 
 @pytest.mark.slow
 def test_a_channel_in_one_log_only_runs_through_every_analysis(tmp_path, spec, capsys):
-    """Two logs, the coast-down's throttle exactly 0 (excluded as dead, with a warning) and the
-    acceleration's present: no traceback, every analysis runs, and the result equals that of
-    the same logs with the throttle column removed from the coast-down file (chi^2 within
-    1e-9 relative: the same data reach the fit)."""
+    """Two logs, the coast-down's throttle a dropped-out channel (all but 10 % of its samples
+    empty: excluded, with a warning) and the acceleration's present: no traceback, every
+    analysis runs, and the result equals that of the same logs with the throttle column
+    removed from the coast-down file (chi^2 within 1e-9 relative: the same data reach the
+    fit)."""
     acc = _log(tmp_path, spec, "acceleration", seed=1)
     run = synth.model_run(spec, "coastdown", speed=20.0, end_speed=12.0)
     ch = synth.add_sensor_errors(run, np.random.default_rng(2), True)
-    ch["throttle"] = np.zeros_like(ch["throttle"])
+    ch["throttle"] = np.where(np.arange(len(ch["throttle"])) % 10 == 0, ch["throttle"], np.nan)
     dead = _write(tmp_path, ch, "coast_dead")
     gone = _write(tmp_path, {k: v for k, v in ch.items() if k != "throttle"}, "coast_gone")
     results = []
@@ -275,6 +276,25 @@ def test_a_traction_limited_launch_with_clean_or_quantised_pedals_fits(tmp_path,
     if pedals == "quantised":
         assert next(iter(c.mesh.values()))["input_sigma"]["throttle"] >= \
             (1 / 255) / np.sqrt(12) * 0.999
+
+
+@pytest.mark.slow
+def test_released_pedals_logged_exactly_0_hold_the_fit_off_the_pedals(tmp_path, spec):
+    """A clean coast-down lifted before the log: throttle and brake exactly 0 in every sample.
+    Read as released (kept, not excluded as dead), the fit holds both inputs at 0 -- within
+    2 % pedal and 5 N, far less than the drive (0.03 throttle holds 20 m/s) or braking the
+    road load's misfit would need -- instead of leaving them free to invent drive or braking,
+    and reaches the noise."""
+    path, _ = _synth_log(tmp_path, spec, "coastdown", 41, pedals="clean", lift=0.1,
+                         speed=22.0, end_speed=8.0)
+    with pytest.warns(Warning, match="exactly 0 throughout: read as released"):
+        pieces = logs.read_log(path)
+    assert not pieces[0].excluded
+    c = cor.correlate(spec, pieces)
+    _check_at_the_noise(c)
+    sf = c.fit.segments[0]
+    assert np.max(np.abs(sf.model["meas_throttle"])) < 0.02
+    assert np.max(np.abs(sf.model["meas_brake_pedal_force"])) < 5.0
 
 
 DAY = [("acceleration", {}), ("skidpad", {}), ("coastdown", {}), ("step_steer", {}),

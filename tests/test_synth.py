@@ -347,11 +347,12 @@ def test_pedal_modes_change_only_the_pedals(spec):
     assert np.max(logs["quantised"][0]["brake_pedal_force"]) == 302.0   # 301 N: the 2 N step
 
 
-def test_clean_coastdown_pedals_are_dead_channels_the_reader_excludes(spec, tmp_path):
+def test_clean_coastdown_pedals_are_read_as_released_not_dead(spec, tmp_path):
     """``--pedals clean`` coast-down lifted off before the log (``lift=0.1``): every throttle and
-    brake sample is exactly 0.  ``read_log`` reads it and excludes both as constant ("dead")
-    channels with a warning each, keeping the rest.  Lifting at the log's first sample
-    (``lift=0``, the default) the first samples still show the throttle falling."""
+    brake sample is exactly 0.  ``read_log`` keeps both as data -- the driver off the pedals, which
+    the fit must hold, not inputs left free to invent drive or braking -- with a warning each
+    saying so and how to drop a dead sensor.  Lifting at the log's first sample (``lift=0``,
+    the default) the first samples still show the throttle falling."""
     log, truth = synth.synth(spec, "coastdown", {}, True, 0, {}, pedals="clean", duration=2.0,
                              lift=0.1)
     assert np.all(log["throttle"] == 0.0) and np.all(log["brake_pedal_force"] == 0.0)
@@ -360,9 +361,9 @@ def test_clean_coastdown_pedals_are_dead_channels_the_reader_excludes(spec, tmp_
         read = read_log(tmp_path / "coastdown.csv")[0]
     messages = [str(w.message) for w in seen]
     for k in synth.PEDAL_CHANNELS:
-        assert read.excluded[k].startswith("constant at 0")
-        assert any(f"{k} (column '{k}') excluded: constant at 0" in m for m in messages)
-    assert "speed" in read.channels and "throttle" not in read.channels
+        assert k not in read.excluded and np.all(read.channels[k] == 0.0)
+        assert any(f"{k} (column '{k}') is exactly 0 throughout: read as released" in m
+                   for m in messages), messages
     early, _ = synth.synth(spec, "coastdown", {}, False, 0, {}, pedals="clean", duration=1.0)
     assert early["throttle"][0] > 0.1 and np.all(early["throttle"][5:] == 0.0)
 
@@ -449,8 +450,9 @@ def test_cli_launch_with_quantised_pedals(tmp_path, capsys):
     assert main(["synth", "launch", "--pedals", "quantised", "--param", "coast=0.5",
                  "--out", str(out)]) == 0
     assert "launch: " in capsys.readouterr().out
-    with pytest.warns(LogWarning, match="brake_pedal_force .* excluded: constant at 0 N"):
-        log = read_log(out / "launch.csv")[0]                   # no braking: a dead channel
+    with pytest.warns(LogWarning, match="brake_pedal_force .* exactly 0 throughout: read as "
+                                        "released"):
+        log = read_log(out / "launch.csv")[0]                   # no braking: released, kept
     assert any("SYNTHETIC" in c for c in log.comments)
     truth = json.loads((out / "truth.json").read_text())
     assert truth["pedals"] == "quantised" and truth["pedal_step"]["throttle"] == 1 / 255

@@ -34,6 +34,10 @@ ACCEL_MIN_PEAK = 0.6  # m/s^2, with the speed varying by more than SPEED_VARIES:
 SPEED_VARIES = 5.0  # m/s
 SATURATED_SHARE = 0.2  # share of samples stuck exactly at the maximum or the minimum
 MIN_NUMERIC_SHARE = 0.5  # a channel with fewer numeric samples is excluded
+# Pedal and brake channels whose rest is exactly 0: constant at 0, they say "released" (the
+# driver off the pedal: a coast-down's throttle, a launch's brake), kept as data, not as dead
+RELEASED_AT_ZERO = ("throttle", "brake_pedal_force", "brake_pressure_front",
+                    "brake_pressure_rear")
 MAX_UPSAMPLING = 10.0  # a uniform grid may have at most this many times a piece's samples
 TIME_RESOLUTION = 0.01  # the float spacing of the times may be at most this share of the interval
 
@@ -90,6 +94,12 @@ def _exclude(s: _Series, rep: _Report) -> dict[str, str]:
     for channel in [c for c in s.values if c != "time"]:
         reason = _unusable(channel, s.values[channel])
         if reason is None:
+            continue
+        if channel in RELEASED_AT_ZERO and reason.startswith("constant") and \
+                not np.any(np.nan_to_num(s.values[channel]) != 0.0):
+            rep.warn(f"{s.where}: {s.label(channel)} is exactly 0 throughout: read as released "
+                     "(the driver off the pedal) and fitted so; if the sensor was dead, remove "
+                     "the column or leave it out of the channel map")
             continue
         if channel in REQUIRED:
             raise InputError(f"{s.where}: required channel {s.label(channel)} is unusable: "

@@ -108,7 +108,10 @@ the fix, or a :class:`LogWarning` (emitted with :func:`warnings.warn` and kept i
 - a constant channel (peak-to-peak at most 1e-9 of its size) or a saturated one (more than 20 % of
   its samples exactly at its maximum or at its minimum; exact zero, where a car at rest or a
   released pedal sits, and a throttle at its full travel 1.0 do not count) is excluded
-  (:attr:`Log.excluded`, warning); an excluded required channel is an error.
+  (:attr:`Log.excluded`, warning); an excluded required channel is an error.  A pedal or brake
+  channel (:data:`mintime.logs.checks.RELEASED_AT_ZERO`) exactly 0 throughout is not dead but
+  released -- a coast-down's throttle, a launch's brake -- and kept as data (warning: so the fit
+  cannot invent drive or braking there; a dead sensor's column is removed by the user).
 """
 
 from __future__ import annotations
