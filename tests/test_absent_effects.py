@@ -18,6 +18,7 @@ from __future__ import annotations
 import pytest
 
 from mintime.fit import correlate as cor
+from mintime.fit import correlate_report
 from mintime.fit import synth
 from mintime.fit.options import Options
 from mintime.logs import read as logs
@@ -103,15 +104,25 @@ def test_camber_the_file_has_switched_off_is_found(tmp_path):
     channel by its noise (measured: 1.30, 95 % 0.94 .. 1.65, largest change 0.7 sigma), so the
     15 % of the other proofs would need some 25 times the data; the verdict then names no
     effect but says that camber is significant and which logs would show it -- never another
-    effect in its place."""
+    effect in its place.  ``--add camber`` writes the switch on and the fitted scale into the
+    fitted file, which loads back as a car with camber."""
     spec = vm.load(None).with_values(camber=False)
     cand = find("camber")
     pieces = _logs(tmp_path, spec, changes(spec, cand, 1.0), cand.shown_by, 11)
-    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False, refit=1))
+    c = cor.correlate(spec, pieces, Options(candidates=True, separate=False, refit=1,
+                                            add="camber"))
     assert c.candidates[0]["name"] == "camber"
     f = c.candidates[0]["refit"]
     assert f["significant"] and f["ci95"][0] <= 1.0 <= f["ci95"][1], f["ci95"]
     assert f["chi2_per_dof_after"] <= 1.2
+    assert c.added["changes"]["camber"] is True
+    assert c.added["changes"]["camber_scale"] == pytest.approx(f["magnitude"])
+    path = tmp_path / "vehicle_fitted.toml"
+    path.write_text(correlate_report.fitted_file(c, spec))
+    fitted = vm.load(path)
+    assert fitted["camber"] is True
+    assert fitted["camber_scale"] == pytest.approx(f["magnitude"], rel=1e-5)
+    assert "SYNTHETIC" in path.read_text()
     assert c.verdict["effect"] in (None, "camber"), c.verdict["text"]
     if c.verdict["effect"] is None:
         assert "camber is significant" in c.verdict["text"], c.verdict["text"]
