@@ -13,12 +13,13 @@ off (aero, compliance, power limit, camber: the effect absent from the file's st
 in a build with it on at its null) and only the candidates that need a switch are run.
 With ``--shown`` each candidate gets instead the short logs of the manoeuvres it declares in
 ``shown_by`` and only its top candidate refitted (the design of ``tests/test_hidden_effects.py``,
-seconds per candidate).
+seconds per candidate).  ``--harsh`` quantises the pedals (8-bit throttle, 2 N brake steps) and
+adds the skid-pad radius at 5 m/s to every log set (the tests' harsh matrix).
 
 Usage::
 
     python bench/hidden_effects.py [--only drag,downforce] [--shown] [--switched-off]
-                                   [--out hidden_effects.json]
+                                   [--harsh] [--out hidden_effects.json]
 
 It runs one correlation per candidate (several minutes each on 2 cores; with ``--shown``
 5-40 s).
@@ -46,31 +47,41 @@ LOGS = (("acceleration", {}), ("coastdown", {"speed": 22.0, "end_speed": 8.0}),
         ("steady_circle", {"radius": 15.0, "ramp": 0.3}))
 
 
-def make_logs(spec, overrides: dict, seed: int, folder: Path, runs=LOGS) -> list:
+# --harsh: the tests' harsh matrix (tests/test_hidden_effects.py): the pedals quantised and the
+# skid-pad radius at 5 m/s added to every candidate's logs
+TIGHT_CIRCLE = ("steady_circle", {"radius": 9.125, "speed": 5.0, "ramp": 0.3, "duration": 12.0})
+
+
+def make_logs(spec, overrides: dict, seed: int, folder: Path, runs=LOGS,
+              harsh: bool = False) -> list:
     """The logs of ``runs`` ((manoeuvre, options) ...) with ``overrides`` hidden, written and
-    read back as the user would."""
+    read back as the user would; ``harsh``: quantised pedals and :data:`TIGHT_CIRCLE` added."""
     out = []
+    runs = list(runs) + ([TIGHT_CIRCLE] if harsh else [])
+    extra = {"pedals": "quantised"} if harsh else {}
     for k, (name, params) in enumerate(runs):
-        log, _ = synth.synth(spec, name, overrides, True, seed + k, {}, **params)
-        path = folder / f"{name}.csv"
+        log, _ = synth.synth(spec, name, overrides, True, seed + k, {}, **params, **extra)
+        path = folder / f"{name}_{k}.csv"
         write_log(path, log["time"], {c: v for c, v in log.items() if c != "time"},
                   [synth.NOTE])
         out += logs.read_log(path)
     return out
 
 
-def one(spec, cand, seed: int, shown: bool = False, off: bool = False) -> dict:
+def one(spec, cand, seed: int, shown: bool = False, off: bool = False,
+        harsh: bool = False) -> dict:
     """Hide ``cand`` at :func:`hidden_value`, correlate, refit the top candidates; on the
     shared log set, or with ``shown`` on the candidate's own ``shown_by`` logs (as the CI test
     ``tests/test_hidden_effects.py`` does); with ``off`` the file has the candidate's
-    switches off."""
+    switches off; ``harsh``: the logs as :func:`make_logs` makes them harsh."""
     if off:
         spec = spec.with_values(**{n: False for n in cand.needs})
     truth = hidden_value(spec, cand)
     hidden = changes(spec, cand, truth)             # with its needs switched on
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        pieces = make_logs(spec, hidden, seed, Path(tmp), cand.shown_by if shown else LOGS)
+        pieces = make_logs(spec, hidden, seed, Path(tmp), cand.shown_by if shown else LOGS,
+                           harsh)
         t_synth = time.perf_counter() - t0
         c = cor.correlate(spec, pieces, Options(
             candidates=True, own=(cand.name,) if cand.own_build else (),
@@ -114,6 +125,9 @@ def main(argv=None) -> int:
     ap.add_argument("--switched-off", action="store_true",
                     help="the file with each candidate's [effects] switches off (only the "
                          "candidates that need one)")
+    ap.add_argument("--harsh", action="store_true",
+                    help="quantised pedals and a 9.125 m circle at 5 m/s added to every log set "
+                         "(the tests' harsh matrix)")
     ap.add_argument("--out", type=Path, default=Path("hidden_effects.json"))
     a = ap.parse_args(argv)
     spec = vm.load(None)
@@ -123,7 +137,7 @@ def main(argv=None) -> int:
     rows = []
     for c in cands:
         print(f"{c.name} ...", file=sys.stderr, flush=True)
-        rows.append(one(spec, c, a.seed, a.shown, a.switched_off))
+        rows.append(one(spec, c, a.seed, a.shown, a.switched_off, a.harsh))
         a.out.write_text(json.dumps(rows, indent=2, default=float) + "\n")
     print(table(rows))
     print(f"\n{synth.NOTE}; noise {synth.NOISE}", file=sys.stderr)

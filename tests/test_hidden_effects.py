@@ -82,15 +82,11 @@ def test_a_hidden_effect_ranks_first_and_is_refitted_to_the_noise(tmp_path, name
     _proof(tmp_path, name, harsh=False)
 
 
-# Measured 2026-12-25: on the harsh logs these rank another candidate first (named) or refit
-# outside 15 %; an open defect of the ranking, kept strict so that a fix shows.
-HARSH_OPEN = {"brake_balance": "driveline_inertia first", "drag": "driveline_inertia first",
-              "link_compliance": "steering_compliance first",
-              "steering_compliance": "rolling_resistance first",
-              "camber_gain_front": "camber_gain_rear first",
-              "camber_gain_rear": "link_compliance first", "friction_x": "load_sensitivity first",
-              "relaxation_longitudinal": "rolling_resistance first",
-              "rolling_resistance": "refit 0 against 0.015"}
+# Measured 2026-12-25: every candidate passes on the harsh logs.  Nine failed before the
+# released pedals (exactly 0) were kept as data, the refits ordered the ranking and candidates
+# whose statistic promised more than the best refit were refitted; kept as a map, strict, so
+# that a candidate which fails again is listed here with what ranks first.
+HARSH_OPEN: dict[str, str] = {}
 
 
 @pytest.mark.long

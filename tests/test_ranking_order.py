@@ -31,3 +31,33 @@ def test_without_refits_the_score_order_stays():
     rows = [_row("a", 9.0), _row("b", 5.0), _row("c", 1.0)]
     order_by_refits(rows)
     assert [r["name"] for r in rows] == ["a", "b", "c"] and rows[0]["rank"] == 1
+
+
+def test_candidates_are_refitted_while_their_statistic_promises_more(monkeypatch):
+    """The rule of ``_refit_while_promising``: below the top ones, a candidate is refitted when
+    its statistic exceeds both the critical value and the best refit's drop so far (at most
+    EXTRA_REFITS); one under the critical value never, and none once a refit explains more."""
+    from mintime.fit import ranking
+    drops = {"steering_compliance": 40.0, "link_compliance": 30.0, "camber_gain_rear": 20.0}
+    done = []
+
+    def fake_refit(refitter, base, cand, critical, also=(), row=None):
+        done.append(row["name"])
+        return {"converged": True, "chi2_drop": drops[row["name"]]}
+    monkeypatch.setattr(ranking, "refit", fake_refit)
+
+    def row(name, stat, drop=None):
+        r = {"name": name, "parameter": name, "statistic": stat, "statistic_robust": stat,
+             "critical": 11.5}
+        if drop is not None:
+            r["refit"] = {"converged": True, "chi2_drop": drop}
+        return r
+    rows = [row("brake_balance", 70.2, drop=1.3), row("steering_compliance", 46.2),
+            row("link_compliance", 42.0), row("camber_gain_rear", 35.2), row("drag", 9.0)]
+    cands = {r["parameter"]: None for r in rows}
+    ranking._refit_while_promising(rows, 1, None, None, cands)
+    # 46.2 > 1.3: refitted (40); 42.0 > 40: refitted (30 < 40); 35.2 < 40: not; 9 < 11.5: not
+    assert done == ["steering_compliance", "link_compliance"]
+    ranking.order_by_refits(rows)
+    assert [r["name"] for r in rows[:3]] == ["steering_compliance", "link_compliance",
+                                             "brake_balance"]

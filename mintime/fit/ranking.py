@@ -183,7 +183,8 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     first, a candidate whose score statistic (dispersion-weighted) is under a quarter of the
     critical value is not refitted: to first order its refit's chi^2 drop is that statistic,
     so it cannot be significant, and on logs with nothing missing the refits were most of the
-    ranking's time.  Returns the joint solver and its warm start (:func:`joint_solver`) for
+    ranking's time.  Beyond the top ones, candidates are refitted while their statistic
+    promises more than the best refit found (:func:`_refit_while_promising`).  Returns the joint solver and its warm start (:func:`joint_solver`) for
     further refits, or None."""
 
     if not rows:
@@ -202,7 +203,36 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
         if best is not None and r["name"] in best["look_alikes"] and "refit" not in r \
                 and r.get("test") != "profile" and r["statistic_robust"] >= 0.25 * r["critical"]:
             r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
+    _refit_while_promising(rows, top, refitter, base, cands)
     return refitter
+
+
+EXTRA_REFITS = 3     # refits beyond the top ones while a statistic promises more than the best
+
+
+def _best_drop(rows: list[dict]) -> float | None:
+    drops = [r["refit"]["chi2_drop"] for r in rows if (r.get("refit") or {}).get("converged")]
+    return max(drops, default=None)
+
+
+def _refit_while_promising(rows: list[dict], top: int, refitter, base: FitResult,
+                           cands: dict) -> None:
+    """Refit further candidates, in score order, whose statistic (the first-order chi^2 drop,
+    dispersion-weighted) promises a significant finding -- above the critical value -- and more
+    than the best refit's drop so far: the score test promised more than the refits found (a
+    tiny information, the one-step estimate far outside the range: a brake balance on logs with
+    hardly any braking, statistic 70, refit drop 1.3), so a candidate below it may explain
+    more.  At most :data:`EXTRA_REFITS`; on logs where nothing is significant, none."""
+    extra = 0
+    for r in rows[top:]:
+        best = _best_drop(rows)
+        if best is None or extra >= EXTRA_REFITS:
+            break
+        if "refit" in r or r.get("test") == "profile" or \
+                r["statistic_robust"] <= max(best, r["critical"]):
+            continue
+        r["refit"] = refit(refitter, base, cands[r["parameter"]], r["critical"], row=r)
+        extra += 1
 
 
 def order_by_refits(rows: list[dict]) -> None:
