@@ -151,6 +151,7 @@ def median_of(runs: list[dict]) -> dict:
     out["wall_s"] = statistics.median(r["wall_s"] for r in runs)
     out["peak_rss_gb"] = statistics.median(r["peak_rss_gb"] for r in runs)
     out["runs"] = len(runs)
+    out["wall_s_each"] = [r["wall_s"] for r in runs]
     return out
 
 

@@ -223,6 +223,10 @@ def _refit_while_promising(rows: list[dict], top: int, refitter, base: FitResult
     tiny information, the one-step estimate far outside the range: a brake balance on logs with
     hardly any braking, statistic 70, refit drop 1.3), so a candidate below it may explain
     more.  At most :data:`EXTRA_REFITS`; on logs where nothing is significant, none."""
+    refitted = [r for r in rows if (r.get("refit") or {}).get("converged")]
+    best = _best_drop(rows)
+    if best is None or best >= 0.5 * max(r["statistic_robust"] for r in refitted):
+        return                 # the refits found what the score test promised: none needed
     extra = 0
     for r in rows[top:]:
         best = _best_drop(rows)
