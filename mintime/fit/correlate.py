@@ -95,8 +95,8 @@ def _correlate(spec: VehicleSpec, logs: list, options: Options, progress,
         t2 = time.perf_counter()
         corr.timings["rank_s"] = t2 - t1
         joint = refit_candidates(parts, problem, res, corr.candidates, options.refit, ipopt)
+        widen_first(corr.candidates, res, joint)     # the score's first, before the order
         order_by_refits(corr.candidates)
-        widen_first(corr.candidates, res, joint)
         corr.catalogue = verdict_rules.catalogue_status(spec, corr.candidates, options,
                                                         problem.model)
         if options.add:

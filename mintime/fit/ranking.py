@@ -239,16 +239,27 @@ def _refit_while_promising(rows: list[dict], top: int, refitter, base: FitResult
         extra += 1
 
 
+def _evidence(row: dict) -> float:
+    """A refitted row's chi^2 drop, or its refit's in the widened range where that converged
+    and explains more (an effect larger than the realistic range allows is not demoted below
+    its look-alikes for stopping on the limit: the verdict gives both of its refits)."""
+    drop = row["refit"]["chi2_drop"]
+    wide = row.get("refit_widened") or {}
+    return max(drop, wide["chi2_drop"]) if wide.get("converged") else drop
+
+
 def order_by_refits(rows: list[dict]) -> None:
     """Rank again, in place, once the refits are in: the converged refits first, by their chi^2
     drop (the likelihood-ratio evidence of a refit, which the score statistic only approximates
     to first order), then the others by their statistic as before; ``rank`` renumbered.  Two
     candidates that explain alike to first order -- a brake balance and a rotor inertia both
     slowing the rear wheels of a stop -- are ordered by what their refits explain, so that the
-    table's first is the candidate whose refit explains most (the verdict's)."""
+    table's first is the candidate whose refit explains most (the verdict's).  A first-ranked
+    candidate refitted in a widened range (:func:`widen_first`, run before) counts with the
+    drop of that refit."""
     refitted = [r for r in rows if (r.get("refit") or {}).get("converged")]
     rest = [r for r in rows if r not in refitted]
-    refitted.sort(key=lambda r: -r["refit"]["chi2_drop"])
+    refitted.sort(key=lambda r: -_evidence(r))
     rows[:] = refitted + rest
     for i, r in enumerate(rows):
         r["rank"] = i + 1
