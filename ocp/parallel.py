@@ -6,7 +6,7 @@ parts.  :func:`pmap` runs such a set in forked processes: each child inherits th
 solvers as they are (built, compiled, warm starts in memory; nothing is pickled on the way in)
 and sends back its result (a :class:`~ocp.estimation_result.FitResult` or a dict of arrays,
 pickled).  The answer is the serial one: every task is the same deterministic solve, only run
-elsewhere (tested to 1e-12).
+elsewhere (tested bit for bit, ``tests/test_parallel.py``).
 
 How many processes: :func:`jobs` -- the ``with jobs_limit(n)`` in force (``mintime correlate
 --jobs N``), else the environment variable ``MINTIME_JOBS``, else the cores this process may
@@ -76,8 +76,8 @@ def _run(k: int) -> object:
 def pmap(task: Callable[[int], T], n: int) -> list[T]:
     """``[task(k) for k in range(n)]``, the tasks spread over :func:`jobs` forked processes
     (in order of ``k``, one at a time to whichever process is free; a worker ends after its
-    task, so that what a solve allocated is returned, not kept for the next).  ``task`` may be any
-    closure (it is inherited, not pickled); its results must pickle.  An exception in a task
+    task, so that what a solve allocated is returned, not kept for the next).  ``task`` may be
+    any closure (it is inherited, not pickled); its results must pickle.  An exception in a task
     is raised here."""
     global _TASK
     n_jobs = min(jobs(), n)

@@ -184,7 +184,8 @@ def refit_candidates(parts: list, problem: FitProblem, base: FitResult, rows: li
     critical value is not refitted: to first order its refit's chi^2 drop is that statistic,
     so it cannot be significant, and on logs with nothing missing the refits were most of the
     ranking's time.  Beyond the top ones, candidates are refitted while their statistic
-    promises more than the best refit found (:func:`_refit_while_promising`).  Returns the joint solver and its warm start (:func:`joint_solver`) for
+    promises more than the best refit found (:func:`_refit_while_promising`).  Returns the
+    joint solver and its warm start (:func:`joint_solver`) for
     further refits, or None."""
 
     if not rows:
